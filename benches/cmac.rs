@@ -1,0 +1,2 @@
+//! Placeholder until the cmac benchmark lands.
+fn main() {}

@@ -1,0 +1,2 @@
+//! Placeholder until the plant benchmark lands.
+fn main() {}

@@ -1,0 +1,1 @@
+//! Hashed CMAC (section 4.4).

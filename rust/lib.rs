@@ -1,0 +1,16 @@
+//! neuroadaptive: multirate neural-adaptive control with hashed CMAC networks.
+//!
+//! A pure-Rust core (no pyo3 outside `py/`) reproducing Richert, Masaud and Macnab,
+//! "Discrete-time weight updates in neural-adaptive control". Equation numbers in the doc
+//! comments refer to that paper.
+
+pub mod cmac;
+pub mod error;
+pub mod learn;
+pub mod plant;
+pub mod sensors;
+
+#[cfg(feature = "python")]
+mod py;
+
+pub use error::{Error, Result};

@@ -1,0 +1,17 @@
+//! The binding layer: the only code that touches pyo3 and numpy. It converts arguments,
+//! releases the GIL around core calls, and maps `Error` to Python exceptions; no logic.
+
+use pyo3::prelude::*;
+
+mod cmac;
+mod errors;
+mod plant;
+
+/// The compiled extension `neuroadaptive._core`.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    cmac::register(m)?;
+    plant::register(m)?;
+    Ok(())
+}
