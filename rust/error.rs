@@ -13,7 +13,11 @@ pub enum Error {
     /// A file that is truncated, corrupted or of an unknown format version. Maps to `ValueError`.
     Format(String),
     /// A simulation whose state turned non-finite or left its bounds. Maps to `RuntimeError`.
-    Diverged { step: usize, time: f64, message: String },
+    Diverged {
+        step: usize,
+        time: f64,
+        message: String,
+    },
 }
 
 /// The core's result type.
@@ -22,7 +26,10 @@ pub type Result<T> = std::result::Result<T, Error>;
 impl Error {
     /// A bad argument `name`; `message` states the allowed range and the value given.
     pub fn invalid(name: &'static str, message: impl Into<String>) -> Self {
-        Error::InvalidArgument { name, message: message.into() }
+        Error::InvalidArgument {
+            name,
+            message: message.into(),
+        }
     }
 }
 
@@ -32,7 +39,11 @@ impl fmt::Display for Error {
             Error::InvalidArgument { name, message } => write!(f, "{name}: {message}"),
             Error::Io(m) => write!(f, "{m}"),
             Error::Format(m) => write!(f, "{m}"),
-            Error::Diverged { step, time, message } => {
+            Error::Diverged {
+                step,
+                time,
+                message,
+            } => {
                 write!(f, "diverged at step {step} (t = {time} s): {message}")
             }
         }
@@ -61,7 +72,10 @@ pub fn require_non_negative(name: &'static str, value: f64) -> Result<f64> {
     if value.is_finite() && value >= 0.0 {
         Ok(value)
     } else {
-        Err(Error::invalid(name, format!("must be finite and >= 0, got {value}")))
+        Err(Error::invalid(
+            name,
+            format!("must be finite and >= 0, got {value}"),
+        ))
     }
 }
 
@@ -70,7 +84,10 @@ pub fn require_positive(name: &'static str, value: f64) -> Result<f64> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(Error::invalid(name, format!("must be finite and > 0, got {value}")))
+        Err(Error::invalid(
+            name,
+            format!("must be finite and > 0, got {value}"),
+        ))
     }
 }
 
@@ -93,7 +110,10 @@ mod tests {
     fn messages_name_the_argument() {
         let e = require_positive("dt", -1.0).unwrap_err();
         assert_eq!(e.to_string(), "dt: must be finite and > 0, got -1");
-        assert!(require_all_finite("x", &[1.0, f64::NAN]).unwrap_err().to_string().contains("index 1"));
+        assert!(require_all_finite("x", &[1.0, f64::NAN])
+            .unwrap_err()
+            .to_string()
+            .contains("index 1"));
         assert!(require_non_negative("nu", 0.0).is_ok());
     }
 }

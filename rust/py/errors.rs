@@ -7,7 +7,9 @@ use pyo3::PyErr;
 impl From<Error> for PyErr {
     fn from(e: Error) -> PyErr {
         match e {
-            Error::InvalidArgument { .. } | Error::Format(_) => PyValueError::new_err(e.to_string()),
+            Error::InvalidArgument { .. } | Error::Format(_) => {
+                PyValueError::new_err(e.to_string())
+            }
             Error::Io(_) => PyOSError::new_err(e.to_string()),
             Error::Diverged { .. } => PyRuntimeError::new_err(e.to_string()),
         }
