@@ -5,10 +5,12 @@
 //! comments refer to that paper.
 
 pub mod cmac;
+pub mod control;
 pub mod error;
 pub mod learn;
 pub mod plant;
 pub mod sensors;
+pub mod trajectory;
 
 #[cfg(feature = "python")]
 mod py;

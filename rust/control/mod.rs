@@ -1,0 +1,17 @@
+//! Fast-rate feedback laws (run at the 2 kHz encoder rate, treated as continuous time,
+//! section 4.1).
+//!
+//! - [`backstepping`]: the error feedback that the CMAC terms augment: rigid arm, eq. (4);
+//!   flexible-joint arm, eqs. (56)-(58) (identical stiffness) and (74)-(76) (differing).
+//! - [`pid`]: the decentralised PID baseline, eq. (77), with Table 2's gains.
+//!
+//! The multirate controller (network at 50-100 Hz, feedback at 2 kHz) builds on these.
+
+pub mod backstepping;
+pub mod pid;
+
+pub use backstepping::{
+    auxiliary_error, flexible_feedback, rigid_feedback, BacksteppingGains, FlexFeedback,
+    FlexMeasurement, JointStiffness, NetworkTerms, RigidGains, Stiffness,
+};
+pub use pid::{IntegralRule, Pid, PidGains};
