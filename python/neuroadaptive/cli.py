@@ -1,0 +1,124 @@
+"""The `neuroadaptive` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def _demo(args: argparse.Namespace) -> int:
+    """A hashed CMAC learning y = sin(2 pi x1) cos(pi x2) by the delta rule (eq. 36)."""
+    import neuroadaptive as na
+
+    rng = np.random.default_rng(args.seed)
+    cmac = na.Cmac([0.0, 0.0], [1.0, 1.0], outputs=1, layers=args.layers, quantization=10,
+                   memory=args.memory, norm=1.0, seed=args.seed)
+
+    def target(x: np.ndarray) -> np.ndarray:
+        return np.sin(2 * np.pi * x[..., 0]) * np.cos(np.pi * x[..., 1])
+
+    grid = np.stack(np.meshgrid(np.linspace(0, 1, 41), np.linspace(0, 1, 41)), -1).reshape(-1, 2)
+    # With ||phi|| = 1 the delta rule's step gamma ||phi||^2 = gamma: 0.5 halves the error.
+    gamma = 0.5
+    print(f"CMAC: 2 inputs, {cmac.layers} layers, q = 10, {cmac.memory} cells; "
+          f"delta rule (36), gamma = {gamma}, nu = 0; target sin(2 pi x1) cos(pi x2)")
+    print(f"{'epoch':>5} {'samples':>8} {'rms error':>10} {'max |w|':>9}")
+    for epoch in range(args.epochs + 1):
+        err = cmac.output_batch(grid)[:, 0] - target(grid)
+        print(f"{epoch:5d} {epoch * args.samples:8d} {math.sqrt(np.mean(err**2)):10.5f} "
+              f"{cmac.max_abs_weight:9.4f}")
+        if epoch == args.epochs:
+            break
+        for x in rng.random((args.samples, 2)):
+            e = target(x) - cmac.output(x)[0]
+            cmac.delta_update(x, [e], gamma, 0.0)
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    """One closed-loop experiment, printing the RMS error per trial."""
+    import neuroadaptive as na
+
+    if args.baseline:
+        cfg = na.paper.baseline(args.baseline)
+    else:
+        cfg = na.paper.experiment(args.experiment)
+    changes = dict(_parse_set(s) for s in args.set)
+    if changes:
+        cfg = cfg.replace(**changes)
+    res = na.run(cfg, trials=args.trials, progress=not args.quiet)
+    if args.json:
+        print(json.dumps(res.summary()))
+        return 0
+    print(f"{cfg.name}: {cfg.frequency_hz:g} Hz, {res.layers} layers, update {cfg.update}, "
+          f"gamma {cfg.gamma:g}, nu {cfg.nu:g}")
+    print(f"{'trial':>5} {'rms deg':>9} {'max|e| deg':>10} {'max |w|':>9} {'sat':>6}")
+    for k in range(res.trials):
+        print(f"{k + 1:5d} {res.rms_deg[k]:9.3f} {res.max_error_deg[k]:10.3f} "
+              f"{res.max_weight[k]:9.4f} {res.saturation[k]:6.3f}")
+    if res.diverged:
+        t, trial = res.diverged_at or (float("nan"), -1)
+        print(f"diverged at t = {t:.3f} s in trial {trial + 1}: {res.divergence_reason}")
+    if args.out:
+        res.save(args.out)
+        print(f"saved {args.out}")
+    return 0
+
+
+def _parse_set(text: str) -> tuple[str, object]:
+    """`field=value` with value parsed as JSON when it can be (numbers, lists, booleans)."""
+    if "=" not in text:
+        raise ValueError(f"--set: expected field=value, got {text!r}")
+    key, raw = text.split("=", 1)
+    try:
+        value: object = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    if isinstance(value, list):
+        value = tuple(value)
+    return key.strip(), value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for tests and documentation)."""
+    p = argparse.ArgumentParser(prog="neuroadaptive",
+                                description="Multirate neural-adaptive control with hashed CMACs")
+    sub = p.add_subparsers(dest="command", required=True)
+    d = sub.add_parser("demo", help="a short CMAC learning demo printing its error as it learns")
+    d.add_argument("--layers", type=int, default=32)
+    d.add_argument("--memory", type=int, default=4096)
+    d.add_argument("--epochs", type=int, default=8)
+    d.add_argument("--samples", type=int, default=500)
+    d.add_argument("--seed", type=int, default=0)
+    d.set_defaults(func=_demo)
+    r = sub.add_parser("run", help="run one of the paper's experiments on the simulated robot")
+    g = r.add_mutually_exclusive_group()
+    g.add_argument("--experiment", type=int, default=4, help="Table 5 row (1-4)")
+    g.add_argument("--baseline", choices=("backstepping", "pid_tuned", "pid_pretuned"))
+    r.add_argument("--trials", type=int, default=20)
+    r.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="change an ExperimentConfig field, e.g. --set nu=0.001")
+    r.add_argument("--out", help="save the result (JSON) here")
+    r.add_argument("--json", action="store_true", help="print the result as JSON")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_run)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the `neuroadaptive` command."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ValueError, OSError) as e:
+        print(f"neuroadaptive: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,420 @@
+"""Closed-loop experiments: the configuration, the trial runner and its results.
+
+`run(cfg, trials)` builds the plant and the `MultirateController` in the Rust core and runs
+trial after trial there with the GIL released (one trajectory period per trial, state and
+weights carried over). Python only loops over trials, for the progress bar.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from neuroadaptive import _core
+
+#: Names of the weight-update rules: eq. (36), and eq. (12) integrated over the period.
+UPDATE_RULES = ("delta", "rectangle", "trapezoid", "adams_bashforth2", "adams_bashforth3", "simpson")
+#: Fast feedback laws.
+CONTROLLERS = ("backstepping", "pid")
+#: Plants.
+PLANTS = ("flexible", "rigid")
+#: Table 2's PID presets.
+PID_PRESETS = ("tuned", "pretuned")
+
+Pair = tuple[float, float]
+
+
+def _pair(name: str, value: float | Sequence[float]) -> Pair:
+    """One value for both joints, or a pair; finite floats."""
+    if isinstance(value, int | float):
+        out = (float(value), float(value))
+    else:
+        vals = tuple(float(v) for v in value)
+        if len(vals) != 2:
+            raise ValueError(f"{name}: must be one value or a pair, got {value!r}")
+        out = (vals[0], vals[1])
+    if not all(math.isfinite(v) for v in out):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Every parameter of a closed-loop experiment (SI units unless the name says deg).
+
+    Defaults are the paper's experiment 4 (Table 5: 50 Hz, delta rule, m = 400) with the
+    constants of section 4.4 as stated. Parameters the paper does not give (friction, payload
+    inertia) carry provisional defaults, named in their comments. Make variants with
+    `cfg.replace(**changes)`.
+    """
+
+    # --- the network (section 4.4, Table 5) ---
+    frequency_hz: float = 50.0  # network rate; its period must be a whole number of fast steps
+    layers: int | str = 400  # CMAC layers m; "fit" sizes it to this machine (bench issue)
+    update: str = "delta"  # one of UPDATE_RULES
+    gamma: float = 0.2
+    nu: float = 2.0
+    learn: tuple[bool, ...] = (True,) * 6  # which outputs learn: mu_1k(2), mu_2k(2), u_k(2)
+    network: bool = True  # False: mu_k = 0 (Fig. 3's backstepping baseline)
+    quantization: int = 10
+    memory: int = 40_000
+    norm: float = 0.1  # ||phi|| of a full activation
+    seed: int = 0  # CMAC hash seed
+    # --- the fast feedback (eqs. 56-58, 74-76, 77) ---
+    controller: str = "backstepping"  # or "pid"
+    pid: str = "tuned"  # Table 2 preset for controller="pid"
+    lambda_: Pair = (1.0, 1.0)
+    g1: Pair = (1.0, 1.0)
+    g2: Pair = (1.0, 1.0)
+    g3: Pair = (1.0, 1.0)
+    stiffness_case: str = "identical"  # "identical" (eqs. 56-58) or "differing" (eqs. 74-76)
+    fast_hz: float = 2000.0
+    u_max: float = 1.0
+    # --- sensors (section 4.1) ---
+    encoders: bool = True  # quantise angles to the encoder counts (NOTES "Encoders")
+    ideal_velocities: bool = False  # True: exact velocities instead of the filter
+    filter_omega_f: float = 25.0 * math.pi  # rad/s, the formula's value (text: 25 Hz)
+    filter_zeta: float = 0.707
+    # --- the plant (Table 1, section 4.1) ---
+    plant: str = "flexible"  # or "rigid"
+    payload: float = 0.54
+    payload_distance: float = 0.175
+    payload_inertia: float = 0.0  # about its centre; the paper gives none (NOTES #1)
+    stiffness: Pair = (4.0, 4.0)
+    rotor_viscous: Pair = (0.0, 0.0)  # not given by the paper (NOTES #5): provisional
+    rotor_coulomb: Pair = (0.0, 0.0)  # not given by the paper (NOTES #5): provisional
+    coulomb_width: float = 0.01  # rad/s, width of the smooth Coulomb model
+    link_viscous: Pair = (0.0, 0.0)
+    plant_substeps: int = 1
+    # --- the trajectory (section 4.1) ---
+    amplitude_deg: Pair = (23.0, 11.5)
+    period_s: float = 20.0  # one trial is one period
+    # --- divergence ---
+    theta_max_deg: float = 180.0
+    rms_max_deg: float = 90.0
+    # --- bookkeeping ---
+    name: str = ""
+    notes: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        for name in ("lambda_", "g1", "g2", "g3", "stiffness", "rotor_viscous", "rotor_coulomb",
+                     "link_viscous", "amplitude_deg"):
+            object.__setattr__(self, name, _pair(name, getattr(self, name)))
+        object.__setattr__(self, "learn", tuple(bool(v) for v in self.learn))
+        object.__setattr__(self, "notes", tuple(self.notes))
+        _choice("update", self.update, UPDATE_RULES)
+        _choice("controller", self.controller, CONTROLLERS)
+        _choice("plant", self.plant, PLANTS)
+        _choice("pid", self.pid, PID_PRESETS)
+        _choice("stiffness_case", self.stiffness_case, ("identical", "differing"))
+        if isinstance(self.layers, str):
+            _choice("layers", self.layers, ("fit",))
+        elif not isinstance(self.layers, int) or self.layers < 1:
+            raise ValueError(f"layers: must be an int >= 1 or 'fit', got {self.layers!r}")
+        for name in ("frequency_hz", "fast_hz", "period_s", "u_max", "norm", "theta_max_deg",
+                     "rms_max_deg", "filter_omega_f", "filter_zeta", "coulomb_width"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+        for name in ("gamma", "nu", "payload", "payload_distance", "payload_inertia"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name}: must be finite and >= 0, got {v!r}")
+        outputs = 6 if self.plant == "flexible" else 2
+        if len(self.learn) != outputs:
+            raise ValueError(f"learn: must have {outputs} entries for the {self.plant} arm, "
+                             f"got {len(self.learn)}")
+        ratio = self.fast_hz / self.frequency_hz
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ValueError(f"frequency_hz: the network period 1/{self.frequency_hz} s must be a "
+                             f"whole multiple of the fast period 1/{self.fast_hz} s "
+                             f"(ratio {ratio:g})")
+        steps = self.fast_hz * self.period_s
+        if abs(steps - round(steps)) > 1e-9 * steps:
+            raise ValueError(f"period_s: must be a whole number of fast periods, got {steps:g}")
+
+    def replace(self, **changes: Any) -> ExperimentConfig:
+        """A copy with `changes` applied (validated like the constructor)."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ValueError(f"unknown ExperimentConfig field(s): {', '.join(sorted(unknown))}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able values of every field."""
+        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ExperimentConfig:
+        """The inverse of `to_dict`; unknown keys are an error."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ValueError(f"unknown ExperimentConfig field(s): {', '.join(sorted(unknown))}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+    @property
+    def period_steps(self) -> int:
+        """Fast steps per network period."""
+        return round(self.fast_hz / self.frequency_hz)
+
+    @property
+    def trial_steps(self) -> int:
+        """Fast steps per trial (one trajectory period)."""
+        return round(self.fast_hz * self.period_s)
+
+    def resolved_layers(self) -> int:
+        """The layer count, sizing `layers="fit"` to this machine's measured CMAC cycle."""
+        if isinstance(self.layers, int):
+            return self.layers
+        from neuroadaptive import bench  # measured only when asked
+
+        return bench.largest_layers(1.0 / self.frequency_hz)
+
+    def build_arm(self) -> _core.FlexibleJointArm | _core.RigidArm:
+        """The plant of this configuration."""
+        common = dict(
+            payload=self.payload, payload_distance=self.payload_distance,
+            payload_inertia=self.payload_inertia, rotor_viscous=self.rotor_viscous,
+            rotor_coulomb=self.rotor_coulomb, coulomb_width=self.coulomb_width,
+            link_viscous=self.link_viscous,
+        )
+        if self.plant == "rigid":
+            return _core.RigidArm.paper(**common)
+        return _core.FlexibleJointArm.paper(stiffness=self.stiffness, **common)
+
+    def core_config(self) -> dict[str, Any]:
+        """The flat parameter dict that `_core.Simulation` and `_core.MultirateController` take."""
+        return {
+            "arm": self.plant,
+            "stiffness_case": self.stiffness_case,
+            "stiffness": self.stiffness,
+            "fast_dt": 1.0 / self.fast_hz,
+            "controller": self.controller,
+            "pid": self.pid,
+            "gains": (self.lambda_, self.g1, self.g2, self.g3),
+            "network": self.network and self.controller == "backstepping",
+            "layers": self.resolved_layers(),
+            "quantization": self.quantization,
+            "memory": self.memory,
+            "norm": self.norm,
+            "seed": self.seed,
+            "period_steps": self.period_steps,
+            "update": self.update,
+            "gamma": self.gamma,
+            "nu": self.nu,
+            "learn": list(self.learn),
+            "amplitude": tuple(math.radians(a) for a in self.amplitude_deg),
+            "period": self.period_s,
+            "filter": (self.filter_omega_f, self.filter_zeta),
+            "u_max": self.u_max,
+            "encoders": self.encoders,
+            "ideal_velocities": self.ideal_velocities,
+            "plant_substeps": self.plant_substeps,
+            "trial_steps": self.trial_steps,
+            "theta_max": math.radians(self.theta_max_deg),
+            "rms_max": math.radians(self.rms_max_deg),
+        }
+
+
+def _choice(name: str, value: object, allowed: Iterable[str]) -> None:
+    allowed = tuple(allowed)
+    if value not in allowed:
+        raise ValueError(f"{name}: must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, tuple):
+        return [_plain(x) for x in v]
+    return v
+
+
+#: Per-trial metric names, as arrays on `Result`.
+METRICS = ("rms_deg", "rms_joint_deg", "max_error_deg", "max_weight", "saturation",
+           "clamps", "collisions")
+
+
+@dataclass
+class Result:
+    """The outcome of `run`: per-trial metrics (numpy arrays, one entry per completed trial),
+    the divergence if any, optional traces, and the configuration that produced them.
+
+    RMS error: `sqrt(mean(e1^2 + e2^2))` over one trial's fast samples, in degrees
+    (`rms_joint_deg` keeps both joints; the other reading of the paper is `rms_deg / sqrt 2`).
+    """
+
+    config: ExperimentConfig
+    rms_deg: np.ndarray
+    rms_joint_deg: np.ndarray
+    max_error_deg: np.ndarray
+    max_weight: np.ndarray
+    saturation: np.ndarray
+    clamps: np.ndarray
+    collisions: np.ndarray
+    diverged: bool = False
+    diverged_at: tuple[float, int] | None = None
+    divergence_reason: str = ""
+    traces: dict[str, np.ndarray] | None = None
+    trials_requested: int = 0
+    layers: int = 0
+
+    @property
+    def trials(self) -> int:
+        """Completed trials."""
+        return int(self.rms_deg.size)
+
+    @property
+    def final_rms_deg(self) -> float | None:
+        """The last completed trial's RMS error (deg), None if none completed."""
+        return float(self.rms_deg[-1]) if self.rms_deg.size else None
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-able metrics and configuration (traces excluded)."""
+        out: dict[str, Any] = {
+            "config": self.config.to_dict(),
+            "layers": self.layers,
+            "trials_requested": self.trials_requested,
+            "diverged": self.diverged,
+            "diverged_at": list(self.diverged_at) if self.diverged_at else None,
+            "divergence_reason": self.divergence_reason,
+            "version": _core.__version__,
+        }
+        for k in METRICS:
+            out[k] = getattr(self, k).tolist()
+        return out
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Writes `path` (JSON: metrics, configuration, seeds) and, with traces, `path`.npz
+        beside it. Both writes are atomic (temporary file, then rename)."""
+        path = Path(path)
+        _atomic_write(path, json.dumps(self.summary(), indent=1).encode())
+        if self.traces is not None:
+            tmp = path.with_name(path.name + ".npz.tmp")
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, **self.traces)
+            os.replace(tmp, path.with_name(path.name + ".npz"))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Result:
+        """Reads what `save` wrote (traces too when the .npz exists)."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: not a neuroadaptive result file ({e})") from None
+        cfg = ExperimentConfig.from_dict(data["config"])
+        arrays = {k: np.asarray(data[k], dtype=float) for k in METRICS}
+        npz = path.with_name(path.name + ".npz")
+        traces = dict(np.load(npz)) if npz.exists() else None
+        at = data.get("diverged_at")
+        return cls(config=cfg, diverged=bool(data["diverged"]),
+                   diverged_at=(float(at[0]), int(at[1])) if at else None,
+                   divergence_reason=data.get("divergence_reason", ""), traces=traces,
+                   trials_requested=int(data.get("trials_requested", 0)),
+                   layers=int(data.get("layers", 0)), **arrays)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class _Progress:
+    """A one-line progress bar on stderr (no dependency)."""
+
+    def __init__(self, total: int, label: str, enabled: bool) -> None:
+        self.total, self.label, self.enabled = total, label, enabled
+
+    def update(self, done: int, rms: float | None) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * done / max(self.total, 1))
+        tail = f" rms {rms:.3f} deg" if rms is not None else ""
+        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] "
+                         f"{done}/{self.total}{tail}")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def run(cfg: ExperimentConfig, trials: int = 150, *, progress: bool = False,
+        traces: bool | Sequence[int] = False, trace_every: int = 20) -> Result:
+    """Runs `trials` back-to-back trials of `cfg` in the Rust core.
+
+    `traces=True` keeps every trial's decimated signals (one row every `trace_every` fast
+    steps); a sequence of trial indices keeps only those. A divergence ends the run early
+    and is reported in the result, never raised.
+    """
+    if not isinstance(trials, int) or trials < 1:
+        raise ValueError(f"trials: must be an int >= 1, got {trials!r}")
+    if not isinstance(trace_every, int) or trace_every < 1:
+        raise ValueError(f"trace_every: must be an int >= 1, got {trace_every!r}")
+    core = cfg.core_config()
+    sim = _core.Simulation(cfg.build_arm(), core)
+    keep = (set(range(trials)) if traces is True else set(traces) if traces else set())
+    rows: list[dict[str, Any]] = []
+    kept: dict[str, list[np.ndarray]] = {}
+    bar = _Progress(trials, cfg.name or "run", progress)
+    for k in range(trials):
+        out = sim.run_trial(trace_every if k in keep else 0)
+        if out is None:
+            break
+        metrics, trace = out
+        rows.append(metrics)
+        if trace is not None:
+            trace["trial"] = np.full(trace["t"].shape, k)
+            for name, arr in trace.items():
+                kept.setdefault(name, []).append(arr)
+        bar.update(k + 1, math.degrees(metrics["rms"]))
+    bar.close()
+    div = sim.diverged()
+    col = {name: np.array([r[key] for r in rows], dtype=float) for name, key in (
+        ("rms_deg", "rms"), ("max_error_deg", "max_error"), ("max_weight", "max_weight"),
+        ("saturation", "saturation"), ("clamps", "clamps"), ("collisions", "collisions"))}
+    for name in ("rms_deg", "max_error_deg"):
+        col[name] = np.degrees(col[name])
+    rms_joint = np.degrees(np.array([r["rms_joint"] for r in rows], dtype=float).reshape(-1, 2))
+    return Result(
+        config=cfg, rms_joint_deg=rms_joint, diverged=div is not None,
+        diverged_at=(div[0], div[1]) if div else None, divergence_reason=div[2] if div else "",
+        traces={k: np.concatenate(v) for k, v in kept.items()} if kept else None,
+        trials_requested=trials, layers=core["layers"], **col,
+    )
+
+
+def run_many(cfgs: Sequence[ExperimentConfig], trials: int = 150, *, threads: int | None = None,
+             progress: bool = False) -> list[Result]:
+    """Runs independent experiments in parallel threads (the core releases the GIL), in order.
+    The results are bit-identical to running each alone."""
+    cfgs = list(cfgs)
+    threads = threads or os.cpu_count() or 1
+    with ThreadPoolExecutor(max_workers=max(1, min(threads, len(cfgs) or 1))) as pool:
+        futures = [pool.submit(run, c, trials, progress=False) for c in cfgs]
+        results = []
+        for i, f in enumerate(futures):
+            results.append(f.result())
+            if progress:
+                sys.stderr.write(f"\rrun_many {i + 1}/{len(cfgs)}")
+        if progress:
+            sys.stderr.write("\n")
+    return results

@@ -1,0 +1,474 @@
+//! The multirate neural-adaptive controller (section 3, Fig. 1): the backstepping feedback
+//! every fast step (2 kHz, treated as continuous time) and the CMAC every N-th fast step,
+//! its outputs held between samples (zero-order hold, eq. 20).
+//!
+//! At network sample k the controller (i) indexes the CMAC once with the 14 inputs of
+//! section 4.4, (ii) outputs `y_k = phi_k w_k` (six values for the flexible arm), whose
+//! negative is the held discrete-time term `mu_k = -y_k` (eqs. 30, 59: `u_k = -phi_k w_k`),
+//! (iii) computes the errors `zeta_k = [z1, z2, z3]` with the new `mu_k`, and (iv) updates
+//! the weights by the delta rule (36) or by eq. (12) integrated over the period `h`. The
+//! same `step` serves the simulator and a user driving hardware.
+
+use crate::cmac::{ActiveCells, Cmac, CmacConfig};
+use crate::control::backstepping::{
+    flexible_feedback, rigid_feedback, BacksteppingGains, FlexMeasurement, NetworkTerms,
+    RigidGains, Stiffness,
+};
+use crate::control::pid::{IntegralRule, Pid, PidGains};
+use crate::error::{require_all_finite, require_finite, require_positive, Error, Result};
+use crate::learn::{Learner, UpdateRule};
+use crate::sensors::{TorqueLimit, VelocityFilter};
+use crate::trajectory::{Desired, Sinusoid};
+use nalgebra::{Vector2, Vector6};
+use std::f64::consts::PI;
+
+/// Table 4's CMAC input ranges (converted from degrees): half-widths of theta, theta' and
+/// theta'' per joint (rad, rad/s, rad/s^2).
+pub const TABLE4_THETA: [f64; 2] = [143.0 * PI / 180.0, 114.0 * PI / 180.0];
+/// Table 4: half-widths of the link velocity ranges (rad/s).
+pub const TABLE4_THETA_DOT: [f64; 2] = [57.0 * PI / 180.0, 28.0 * PI / 180.0];
+/// Table 4: half-widths of the desired link acceleration ranges (rad/s^2).
+pub const TABLE4_THETA_DDOT: [f64; 2] = [17.0 * PI / 180.0, 11.0 * PI / 180.0];
+
+/// Which robot the controller is for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Arm {
+    /// Flexible-joint arm: backstepping eqs. (56)-(58) or (74)-(76); 14 CMAC inputs, 6 outputs.
+    Flexible(Stiffness),
+    /// Rigid arm: eq. (4); 10 CMAC inputs (theta, theta', theta_d, theta_d', theta_d''),
+    /// 2 outputs.
+    Rigid,
+}
+
+impl Arm {
+    /// Number of CMAC inputs (section 4.4).
+    pub fn network_inputs(&self) -> usize {
+        match self {
+            Arm::Flexible(_) => 14,
+            Arm::Rigid => 10,
+        }
+    }
+
+    /// Number of CMAC outputs: mu_1k, mu_2k, u_k (flexible) or u_k (rigid).
+    pub fn network_outputs(&self) -> usize {
+        match self {
+            Arm::Flexible(_) => 6,
+            Arm::Rigid => 2,
+        }
+    }
+
+    /// Table 4's input bounds for this arm, in the order the controller feeds them:
+    /// flexible `[theta, theta', phi, phi', theta_d, theta_d', theta_d'']` (phi shares theta's
+    /// range, phi' theta''s: NOTES "CMAC inputs"); rigid without phi and phi'.
+    pub fn network_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let groups: &[[f64; 2]] = match self {
+            Arm::Flexible(_) => &[
+                TABLE4_THETA,
+                TABLE4_THETA_DOT,
+                TABLE4_THETA,
+                TABLE4_THETA_DOT,
+                TABLE4_THETA,
+                TABLE4_THETA_DOT,
+                TABLE4_THETA_DDOT,
+            ],
+            Arm::Rigid => &[
+                TABLE4_THETA,
+                TABLE4_THETA_DOT,
+                TABLE4_THETA,
+                TABLE4_THETA_DOT,
+                TABLE4_THETA_DDOT,
+            ],
+        };
+        let upper: Vec<f64> = groups.iter().flatten().copied().collect();
+        (upper.iter().map(|u| -u).collect(), upper)
+    }
+}
+
+/// The fast-rate feedback law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FastLaw {
+    /// Backstepping: eqs. (56)-(58) / (74)-(76) for the flexible arm, eq. (4) for the rigid
+    /// one (Lambda and G1 of the gains are used for the rigid arm).
+    Backstepping(BacksteppingGains),
+    /// Decentralised PID, eq. (77); no network.
+    Pid(PidGains),
+}
+
+/// The slow-rate CMAC and its weight update.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NetworkConfig {
+    /// Layers m (section 4.4; Table 5: 150-400).
+    pub layers: usize,
+    /// Quantisation intervals per input per layer (section 4.4: 10).
+    pub quantization: usize,
+    /// Physical memory cells (section 4.4: 40,000).
+    pub memory: usize,
+    /// `||phi||` of a full activation (section 4.3: 0.1).
+    pub norm: f64,
+    /// Hash seed.
+    pub seed: u64,
+    /// Network period as a whole number of fast steps (h = period_steps * fast_dt).
+    pub period_steps: usize,
+    /// Delta rule (36) or eq. (12) integrated by a named rule.
+    pub rule: UpdateRule,
+    /// Adaptation gain gamma (0.2).
+    pub gamma: f64,
+    /// Leakage nu (2).
+    pub nu: f64,
+    /// Which outputs learn (mu_1k(2), mu_2k(2), u_k(2) for the flexible arm).
+    pub learn: Vec<bool>,
+}
+
+/// Everything that fixes a [`MultirateController`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// The robot the law is written for.
+    pub arm: Arm,
+    /// Fast period (s); the paper: 1 / 2000.
+    pub fast_dt: f64,
+    /// The fast feedback.
+    pub law: FastLaw,
+    /// The CMAC, or `None` for the feedback alone (mu_k = 0, Fig. 3's backstepping).
+    pub network: Option<NetworkConfig>,
+    /// The desired trajectory (section 4.1).
+    pub trajectory: Sinusoid,
+    /// Velocity filter `(omega_f, zeta)` for measurements that carry angles only.
+    pub filter: (f64, f64),
+    /// Torque saturation `u_max` (N m).
+    pub u_max: f64,
+}
+
+impl ControllerConfig {
+    /// Network period `h` (s).
+    pub fn network_period(&self) -> Option<f64> {
+        self.network.as_ref().map(|n| n.period_steps as f64 * self.fast_dt)
+    }
+}
+
+/// Converts a network rate into a whole number of fast steps, or explains why it is not one.
+pub fn period_steps(fast_dt: f64, network_period: f64) -> Result<usize> {
+    require_positive("fast_dt", fast_dt)?;
+    require_positive("network_period", network_period)?;
+    let ratio = network_period / fast_dt;
+    let n = ratio.round();
+    if n < 1.0 || (ratio - n).abs() > 1e-9 * ratio.max(1.0) {
+        return Err(Error::invalid(
+            "frequency_hz",
+            format!(
+                "the network period {network_period} s must be a whole multiple (>= 1) of the \
+                 fast period {fast_dt} s; it is {ratio} fast periods"
+            ),
+        ));
+    }
+    Ok(n as usize)
+}
+
+/// One measurement: encoder angles, and the velocities when they are measured directly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// Link angles theta (rad).
+    pub theta: Vector2<f64>,
+    /// Rotor angles phi after gear reduction (rad); ignored for the rigid arm.
+    pub phi: Vector2<f64>,
+    /// `(theta', phi')` when measured (ideal measurements); `None` filters the angles.
+    pub velocities: Option<(Vector2<f64>, Vector2<f64>)>,
+}
+
+/// What the last step did, for metrics and traces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInfo {
+    /// Torque before saturation.
+    pub u_raw: Vector2<f64>,
+    /// Applied torque.
+    pub u: Vector2<f64>,
+    /// Whether either torque saturated.
+    pub saturated: bool,
+    /// Whether this step was a network sample.
+    pub network_sample: bool,
+    /// Layers of this sample that share a cell with another layer (0 between samples).
+    pub collisions: usize,
+    /// Link tracking error theta - theta_d.
+    pub error: Vector2<f64>,
+}
+
+/// The CMAC with its learner and scratch, allocated once.
+#[derive(Debug, Clone)]
+struct Network {
+    cfg: NetworkConfig,
+    cmac: Cmac,
+    learner: Learner,
+    active: ActiveCells,
+    input: Vec<f64>,
+    output: Vec<f64>,
+    h: f64,
+}
+
+/// The fast law resolved once at construction.
+#[derive(Debug, Clone)]
+enum Feedback {
+    Flexible(BacksteppingGains, Stiffness),
+    Rigid(RigidGains),
+    Pid(Pid),
+}
+
+impl Feedback {
+    /// The backstepping torque before saturation and the errors zeta (`[z1, z2, z3]` for the
+    /// flexible arm, `[z, 0, 0]` for the rigid one); `None` for the PID.
+    fn backstepping(
+        &self,
+        m: &FlexMeasurement,
+        d: &Desired,
+        mu: &NetworkTerms,
+    ) -> Option<(Vector2<f64>, Vector6<f64>)> {
+        match self {
+            Feedback::Flexible(gains, stiffness) => {
+                let fb = flexible_feedback(gains, stiffness, m, d, mu);
+                Some((fb.u, fb.zeta))
+            }
+            Feedback::Rigid(g) => {
+                let (u, z) = rigid_feedback(g, &m.theta, &m.theta_dot, d, &mu.uk);
+                Some((u, Vector6::new(z[0], z[1], 0.0, 0.0, 0.0, 0.0)))
+            }
+            Feedback::Pid(_) => None,
+        }
+    }
+}
+
+/// The multirate controller: call [`step`](Self::step) exactly once per fast period.
+#[derive(Debug, Clone)]
+pub struct MultirateController {
+    cfg: ControllerConfig,
+    limit: TorqueLimit,
+    network: Option<Network>,
+    feedback: Feedback,
+    filters: [VelocityFilter; 4],
+    held: NetworkTerms,
+    steps: u64,
+    last: StepInfo,
+}
+
+impl MultirateController {
+    /// Builds the controller; every parameter is validated.
+    pub fn new(cfg: ControllerConfig) -> Result<Self> {
+        require_positive("fast_dt", cfg.fast_dt)?;
+        let limit = TorqueLimit::new(cfg.u_max)?;
+        let (omega_f, zeta) = cfg.filter;
+        let filter = VelocityFilter::new(omega_f, zeta, cfg.fast_dt)?;
+        let feedback = match (cfg.law, cfg.arm) {
+            (FastLaw::Pid(gains), _) => {
+                Feedback::Pid(Pid::new(gains, cfg.fast_dt, IntegralRule::ForwardEuler)?)
+            }
+            (FastLaw::Backstepping(g), Arm::Flexible(stiffness)) => Feedback::Flexible(g, stiffness),
+            (FastLaw::Backstepping(g), Arm::Rigid) => Feedback::Rigid(RigidGains::new(g.lambda(), g.g1())?),
+        };
+        let network = match &cfg.network {
+            None => None,
+            Some(_) if matches!(feedback, Feedback::Pid(_)) => {
+                return Err(Error::invalid("network", "the PID baseline runs without a network"))
+            }
+            Some(n) => Some(Network::new(n, &cfg)?),
+        };
+        let idle = StepInfo {
+            u_raw: Vector2::zeros(),
+            u: Vector2::zeros(),
+            saturated: false,
+            network_sample: false,
+            collisions: 0,
+            error: Vector2::zeros(),
+        };
+        Ok(MultirateController {
+            cfg,
+            limit,
+            network,
+            feedback,
+            filters: [filter; 4],
+            held: NetworkTerms::zero(),
+            steps: 0,
+            last: idle,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    /// The CMAC, if any.
+    pub fn cmac(&self) -> Option<&Cmac> {
+        self.network.as_ref().map(|n| &n.cmac)
+    }
+
+    /// The CMAC for changing its weights (e.g. loading trained ones), if any.
+    pub fn cmac_mut(&mut self) -> Option<&mut Cmac> {
+        self.network.as_mut().map(|n| &mut n.cmac)
+    }
+
+    /// The held network terms mu_k (zero without a network).
+    pub fn held(&self) -> &NetworkTerms {
+        &self.held
+    }
+
+    /// Fast steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// What the last step did.
+    pub fn last(&self) -> &StepInfo {
+        &self.last
+    }
+
+    /// Clears the dynamic state (filters, held terms, PID integral, the learner's history and
+    /// the step counter) but keeps the weights.
+    pub fn reset(&mut self) {
+        self.steps = 0;
+        self.held = NetworkTerms::zero();
+        if let Feedback::Pid(p) = &mut self.feedback {
+            p.reset();
+        }
+        if let Some(n) = self.network.as_mut() {
+            n.learner.reset();
+        }
+    }
+
+    /// One fast step at time `t`: returns the saturated torque. A network sample happens on
+    /// the first call and every `period_steps` calls after it. No allocation.
+    pub fn step(&mut self, t: f64, m: &Measurement) -> Result<Vector2<f64>> {
+        require_finite("t", t)?;
+        require_all_finite("theta", m.theta.as_slice())?;
+        require_all_finite("phi", m.phi.as_slice())?;
+        let (theta_dot, phi_dot) = match m.velocities {
+            Some((td, pd)) => {
+                require_all_finite("theta_dot", td.as_slice())?;
+                require_all_finite("phi_dot", pd.as_slice())?;
+                (td, pd)
+            }
+            None => self.filter_velocities(m),
+        };
+        let meas = FlexMeasurement { theta: m.theta, theta_dot, phi: m.phi, phi_dot };
+        let desired = self.cfg.trajectory.sample(t);
+        let mut info = StepInfo { error: m.theta - desired.theta, ..self.last };
+        info.network_sample = false;
+        info.collisions = 0;
+        if let Some(net) = self.network.as_mut() {
+            if self.steps % net.cfg.period_steps as u64 == 0 {
+                info.collisions = net.sample(&self.feedback, &meas, &desired, &mut self.held)?;
+                info.network_sample = true;
+            }
+        }
+        self.steps += 1;
+        let u_raw = match &mut self.feedback {
+            Feedback::Pid(pid) => pid.step(&meas.theta, &meas.theta_dot, &desired),
+            law => law.backstepping(&meas, &desired, &self.held).map_or(Vector2::zeros(), |b| b.0),
+        };
+        let (u, saturated) = self.limit.apply(&u_raw);
+        info.u_raw = u_raw;
+        info.u = u;
+        info.saturated = saturated;
+        self.last = info;
+        Ok(u)
+    }
+
+    /// Velocity estimates from the angles (section 4.1's filter); the first call sets the
+    /// filters at rest at the first angles, so the estimate starts at zero.
+    fn filter_velocities(&mut self, m: &Measurement) -> (Vector2<f64>, Vector2<f64>) {
+        let angles = [m.theta[0], m.theta[1], m.phi[0], m.phi[1]];
+        if self.steps == 0 {
+            for (f, &a) in self.filters.iter_mut().zip(&angles) {
+                f.reset(a);
+            }
+        }
+        let mut v = [0.0; 4];
+        for ((f, &a), vi) in self.filters.iter_mut().zip(&angles).zip(&mut v) {
+            *vi = f.update(a);
+        }
+        (Vector2::new(v[0], v[1]), Vector2::new(v[2], v[3]))
+    }
+}
+
+impl Network {
+    fn new(n: &NetworkConfig, cfg: &ControllerConfig) -> Result<Self> {
+        if n.period_steps == 0 {
+            return Err(Error::invalid("period_steps", "must be >= 1"));
+        }
+        let outputs = cfg.arm.network_outputs();
+        if n.learn.len() != outputs {
+            return Err(Error::invalid(
+                "learn",
+                format!("must have {outputs} entries (one per network output), got {}", n.learn.len()),
+            ));
+        }
+        let (lower, upper) = cfg.arm.network_bounds();
+        let cmac = Cmac::new(CmacConfig {
+            lower,
+            upper,
+            outputs,
+            layers: n.layers,
+            quantization: n.quantization,
+            memory: n.memory,
+            norm: n.norm,
+            seed: n.seed,
+        })?;
+        crate::error::require_non_negative("gamma", n.gamma)?;
+        crate::error::require_non_negative("nu", n.nu)?;
+        let learner = Learner::new(n.rule, &cmac);
+        let active = cmac.active_cells();
+        Ok(Network {
+            cfg: n.clone(),
+            learner,
+            active,
+            input: vec![0.0; cfg.arm.network_inputs()],
+            output: vec![0.0; outputs],
+            h: n.period_steps as f64 * cfg.fast_dt,
+            cmac,
+        })
+    }
+
+    /// Network sample k: index once, hold `mu_k = -phi_k w_k` (eq. 30), then update the
+    /// weights with `zeta_k` computed under the new `mu_k` (eq. 36 or eq. 12 over h).
+    /// Returns the number of colliding layers.
+    fn sample(
+        &mut self,
+        law: &Feedback,
+        m: &FlexMeasurement,
+        d: &Desired,
+        held: &mut NetworkTerms,
+    ) -> Result<usize> {
+        fill_inputs(m, d, &mut self.input);
+        self.cmac.index(&self.input, &mut self.active)?;
+        self.cmac.output(&self.active, &mut self.output)?;
+        *held = match self.output.len() {
+            6 => NetworkTerms::from_vector(&-Vector6::from_column_slice(&self.output)),
+            _ => NetworkTerms {
+                uk: -Vector2::new(self.output[0], self.output[1]),
+                ..NetworkTerms::zero()
+            },
+        };
+        let Some((_, zeta)) = law.backstepping(m, d, held) else {
+            return Ok(0);
+        };
+        let zeta = &zeta.as_slice()[..self.output.len()];
+        self.learner.update(
+            &mut self.cmac,
+            &self.active,
+            zeta,
+            self.cfg.gamma,
+            self.cfg.nu,
+            self.h,
+            &self.cfg.learn,
+        )?;
+        Ok(self.active.collisions())
+    }
+}
+
+/// The CMAC inputs of section 4.4, in [`Arm::network_bounds`]'s order.
+/// Fourteen inputs for the flexible arm, ten (no phi, phi') for the rigid one.
+fn fill_inputs(m: &FlexMeasurement, d: &Desired, x: &mut [f64]) {
+    let groups: [&Vector2<f64>; 7] =
+        [&m.theta, &m.theta_dot, &m.phi, &m.phi_dot, &d.theta, &d.d1, &d.d2];
+    let used: &[usize] = if x.len() == 14 { &[0, 1, 2, 3, 4, 5, 6] } else { &[0, 1, 4, 5, 6] };
+    for (slot, &g) in x.chunks_exact_mut(2).zip(used) {
+        slot[0] = groups[g][0];
+        slot[1] = groups[g][1];
+    }
+}

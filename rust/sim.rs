@@ -1,0 +1,381 @@
+//! The closed loop at fixed rates (section 4): plant (RK4, torque held), encoders, and the
+//! [`MultirateController`], trial after trial. A trial is one trajectory period; trials run
+//! back to back with the plant state, the controller state and the weights carried over.
+//!
+//! Per trial: RMS link error, `rms = sqrt(mean over fast samples of e1^2 + e2^2)` with
+//! `e = theta - theta_d` (one reading of "includes the angle error in both links"; the
+//! per-joint RMS is kept too, so the other reading, `rms / sqrt(2)`, can be derived), max
+//! `|e|`, max `|w|`, the fraction of fast steps whose torque saturates, and clamp and
+//! collision counts. Divergence (a non-finite state, `|theta|` beyond a bound, or a trial RMS
+//! above a bound) ends the run and records its time and trial; no NaN reaches a result.
+
+use crate::control::multirate::{ControllerConfig, Measurement, MultirateController};
+use crate::error::{require_positive, Error, Result};
+use crate::plant::{rk4_step, FlexibleJointArm, RigidArm};
+use crate::sensors::ArmEncoders;
+use nalgebra::{SVector, Vector2};
+
+/// The simulated robot.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlantModel {
+    /// Flexible-joint arm, eqs. (51)-(52); state theta, theta', phi, phi'.
+    Flexible(FlexibleJointArm),
+    /// Rigid arm, eq. (1); state theta, theta'.
+    Rigid(RigidArm),
+}
+
+/// How the controller sees the plant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Sensing {
+    /// Exact angles and velocities.
+    Ideal,
+    /// Angles through the encoders (quantised or not); velocities from the controller's filter.
+    Encoders(ArmEncoders),
+}
+
+/// Bounds whose violation ends a run as diverged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DivergenceBounds {
+    /// Largest `|theta_i|` (rad).
+    pub theta_max: f64,
+    /// Largest trial RMS error (rad).
+    pub rms_max: f64,
+}
+
+/// Everything that fixes a closed-loop run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    /// The robot.
+    pub plant: PlantModel,
+    /// The controller (its `fast_dt` is the loop's fast period).
+    pub controller: ControllerConfig,
+    /// RK4 steps per fast period (the plant's rate is `substeps / fast_dt`).
+    pub plant_substeps: usize,
+    /// The measurement path.
+    pub sensing: Sensing,
+    /// Fast steps per trial (one trajectory period).
+    pub trial_steps: usize,
+    /// Divergence bounds.
+    pub bounds: DivergenceBounds,
+}
+
+/// Metrics of one trial.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrialMetrics {
+    /// `sqrt(mean(e1^2 + e2^2))` over the trial (rad).
+    pub rms: f64,
+    /// Per-joint RMS error (rad).
+    pub rms_joint: [f64; 2],
+    /// Largest `|e_i|` over the trial (rad).
+    pub max_error: f64,
+    /// Largest `|w|` at the end of the trial.
+    pub max_weight: f64,
+    /// Fraction of fast steps with a saturated torque.
+    pub saturation: f64,
+    /// Inputs clamped to the CMAC's ranges during the trial.
+    pub clamps: u64,
+    /// Sum over the trial's network samples of layers sharing a cell.
+    pub collisions: u64,
+    /// Network samples during the trial.
+    pub network_samples: u64,
+}
+
+/// Where and why a run diverged.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Divergence {
+    /// Simulated time (s).
+    pub time: f64,
+    /// Trial index (0-based).
+    pub trial: usize,
+    /// What was violated.
+    pub reason: String,
+}
+
+/// Decimated signals of one trial, one row every `every` fast steps.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Trace {
+    /// Row spacing in fast steps.
+    pub every: usize,
+    /// Time (s).
+    pub t: Vec<f64>,
+    /// Link angles.
+    pub theta: Vec<[f64; 2]>,
+    /// Desired link angles.
+    pub theta_d: Vec<[f64; 2]>,
+    /// Rotor angles (equal to theta for the rigid arm).
+    pub phi: Vec<[f64; 2]>,
+    /// Applied torque.
+    pub u: Vec<[f64; 2]>,
+    /// Held network outputs `y_k = -mu_k` (mu_1k, mu_2k, u_k).
+    pub network: Vec<[f64; 6]>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum State {
+    Flexible(SVector<f64, 8>),
+    Rigid(SVector<f64, 4>),
+}
+
+/// A closed-loop run that advances one trial at a time.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    cfg: SimConfig,
+    controller: MultirateController,
+    state: State,
+    step: u64,
+    trial: usize,
+    diverged: Option<Divergence>,
+}
+
+impl Simulation {
+    /// A run starting at rest on the trajectory's start (theta = phi = theta_d(0)).
+    pub fn new(cfg: SimConfig) -> Result<Self> {
+        if cfg.plant_substeps == 0 {
+            return Err(Error::invalid("plant_substeps", "must be >= 1"));
+        }
+        if cfg.trial_steps == 0 {
+            return Err(Error::invalid("trial_steps", "must be >= 1"));
+        }
+        require_positive("theta_max", cfg.bounds.theta_max)?;
+        require_positive("rms_max", cfg.bounds.rms_max)?;
+        let controller = MultirateController::new(cfg.controller.clone())?;
+        let theta0 = cfg.controller.trajectory.sample(0.0).theta;
+        let state = match &cfg.plant {
+            PlantModel::Flexible(_) => {
+                let mut x = SVector::<f64, 8>::zeros();
+                x.fixed_rows_mut::<2>(0).copy_from(&theta0);
+                x.fixed_rows_mut::<2>(4).copy_from(&theta0);
+                State::Flexible(x)
+            }
+            PlantModel::Rigid(_) => {
+                let mut x = SVector::<f64, 4>::zeros();
+                x.fixed_rows_mut::<2>(0).copy_from(&theta0);
+                State::Rigid(x)
+            }
+        };
+        Ok(Simulation { cfg, controller, state, step: 0, trial: 0, diverged: None })
+    }
+
+    /// Replaces the plant state (8 or 4 entries, matching the plant).
+    pub fn set_state(&mut self, x: &[f64]) -> Result<()> {
+        crate::error::require_all_finite("x0", x)?;
+        match (&mut self.state, x.len()) {
+            (State::Flexible(s), 8) => s.copy_from_slice(x),
+            (State::Rigid(s), 4) => s.copy_from_slice(x),
+            (State::Flexible(_), n) | (State::Rigid(_), n) => {
+                return Err(Error::invalid("x0", format!("has {n} entries; the plant has {}", self.state_len())))
+            }
+        }
+        Ok(())
+    }
+
+    fn state_len(&self) -> usize {
+        match self.state {
+            State::Flexible(_) => 8,
+            State::Rigid(_) => 4,
+        }
+    }
+
+    /// The plant state.
+    pub fn state(&self) -> Vec<f64> {
+        match &self.state {
+            State::Flexible(x) => x.as_slice().to_vec(),
+            State::Rigid(x) => x.as_slice().to_vec(),
+        }
+    }
+
+    /// The controller (weights, held terms).
+    pub fn controller(&self) -> &MultirateController {
+        &self.controller
+    }
+
+    /// The controller, mutable (e.g. to load weights).
+    pub fn controller_mut(&mut self) -> &mut MultirateController {
+        &mut self.controller
+    }
+
+    /// Trials completed.
+    pub fn trials(&self) -> usize {
+        self.trial
+    }
+
+    /// The divergence that ended the run, if any.
+    pub fn diverged(&self) -> Option<&Divergence> {
+        self.diverged.as_ref()
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.cfg.controller.fast_dt
+    }
+
+    /// Runs one trial. Returns its metrics, or `None` when the run has diverged (now or
+    /// before); a diverged trial yields no metrics. `trace` (with `every >= 1`) receives the
+    /// trial's decimated signals. No allocation per step except trace rows.
+    pub fn run_trial(&mut self, mut trace: Option<&mut Trace>) -> Result<Option<TrialMetrics>> {
+        if self.diverged.is_some() {
+            return Ok(None);
+        }
+        let dt = self.cfg.controller.fast_dt;
+        let sub_dt = dt / self.cfg.plant_substeps as f64;
+        let clamps0 = self.controller.cmac().map_or(0, |c| c.clamp_count());
+        let (mut sq, mut max_e, mut sat) = ([0.0f64; 2], 0.0f64, 0u64);
+        let (mut collisions, mut samples) = (0u64, 0u64);
+        if let Some(tr) = trace.as_deref_mut() {
+            tr.every = tr.every.max(1);
+        }
+        for i in 0..self.cfg.trial_steps {
+            let t = self.step as f64 * dt;
+            let m = self.measure();
+            let u = self.controller.step(t, &m)?;
+            let info = *self.controller.last();
+            if let Some(tr) = trace.as_deref_mut() {
+                if i % tr.every == 0 {
+                    self.record(tr, t, &info.error, &u);
+                }
+            }
+            for (s, e) in sq.iter_mut().zip(info.error.iter()) {
+                *s += e * e;
+            }
+            max_e = max_e.max(info.error.amax());
+            sat += u64::from(info.saturated);
+            collisions += info.collisions as u64;
+            samples += u64::from(info.network_sample);
+            self.advance(&u, sub_dt);
+            self.step += 1;
+            if let Some(reason) = self.violation() {
+                self.diverged = Some(Divergence { time: self.time(), trial: self.trial, reason });
+                return Ok(None);
+            }
+        }
+        let n = self.cfg.trial_steps as f64;
+        let rms_joint = [(sq[0] / n).sqrt(), (sq[1] / n).sqrt()];
+        let rms = ((sq[0] + sq[1]) / n).sqrt();
+        if rms.is_nan() || rms > self.cfg.bounds.rms_max {
+            self.diverged = Some(Divergence {
+                time: self.time(),
+                trial: self.trial,
+                reason: format!("trial RMS error {rms} rad above the bound {}", self.cfg.bounds.rms_max),
+            });
+            return Ok(None);
+        }
+        let cmac = self.controller.cmac();
+        let metrics = TrialMetrics {
+            rms,
+            rms_joint,
+            max_error: max_e,
+            max_weight: cmac.map_or(0.0, |c| c.max_abs_weight()),
+            saturation: sat as f64 / n,
+            clamps: cmac.map_or(0, |c| c.clamp_count()) - clamps0,
+            collisions,
+            network_samples: samples,
+        };
+        self.trial += 1;
+        Ok(Some(metrics))
+    }
+
+    /// What the controller sees of the current state.
+    fn measure(&self) -> Measurement {
+        let (theta, theta_dot, phi, phi_dot) = match &self.state {
+            State::Flexible(x) => (
+                x.fixed_rows::<2>(0).into_owned(),
+                x.fixed_rows::<2>(2).into_owned(),
+                x.fixed_rows::<2>(4).into_owned(),
+                x.fixed_rows::<2>(6).into_owned(),
+            ),
+            State::Rigid(x) => {
+                let th = x.fixed_rows::<2>(0).into_owned();
+                let td = x.fixed_rows::<2>(2).into_owned();
+                (th, td, th, td)
+            }
+        };
+        match &self.cfg.sensing {
+            Sensing::Ideal => Measurement { theta, phi, velocities: Some((theta_dot, phi_dot)) },
+            Sensing::Encoders(enc) => Measurement {
+                theta: enc.links(&theta),
+                phi: enc.rotors(&phi),
+                velocities: None,
+            },
+        }
+    }
+
+    /// RK4 over one fast period in `substeps` steps, torque held (zero-order hold).
+    fn advance(&mut self, u: &Vector2<f64>, sub_dt: f64) {
+        for _ in 0..self.cfg.plant_substeps {
+            match (&mut self.state, &self.cfg.plant) {
+                (State::Flexible(x), PlantModel::Flexible(arm)) => *x = rk4_step(arm, x, u, sub_dt),
+                (State::Rigid(x), PlantModel::Rigid(arm)) => *x = rk4_step(arm, x, u, sub_dt),
+                _ => {}
+            }
+        }
+    }
+
+    /// A divergence reason for the current state, if any.
+    fn violation(&self) -> Option<String> {
+        let (finite, theta) = match &self.state {
+            State::Flexible(x) => (x.iter().all(|v| v.is_finite()), x.fixed_rows::<2>(0).amax()),
+            State::Rigid(x) => (x.iter().all(|v| v.is_finite()), x.fixed_rows::<2>(0).amax()),
+        };
+        if !finite {
+            Some("the plant state turned non-finite".into())
+        } else if theta > self.cfg.bounds.theta_max {
+            Some(format!("|theta| = {theta} rad beyond the bound {}", self.cfg.bounds.theta_max))
+        } else {
+            None
+        }
+    }
+
+    fn record(&self, tr: &mut Trace, t: f64, error: &Vector2<f64>, u: &Vector2<f64>) {
+        let m = self.state();
+        let theta = [m[0], m[1]];
+        let phi = if m.len() == 8 { [m[4], m[5]] } else { theta };
+        tr.t.push(t);
+        tr.theta.push(theta);
+        tr.theta_d.push([theta[0] - error[0], theta[1] - error[1]]);
+        tr.phi.push(phi);
+        tr.u.push([u[0], u[1]]);
+        let y = -self.controller.held().to_vector();
+        tr.network.push([y[0], y[1], y[2], y[3], y[4], y[5]]);
+    }
+}
+
+/// Runs `trials` trials of each configuration, one thread per configuration (at most
+/// `threads` at once). Deterministic: every run is independent, so thread count never
+/// changes a bit.
+pub fn run_many(cfgs: &[SimConfig], trials: usize, threads: usize) -> Vec<Result<RunSummary>> {
+    let threads = threads.max(1);
+    let mut out: Vec<Option<Result<RunSummary>>> = (0..cfgs.len()).map(|_| None).collect();
+    for (chunk_cfg, chunk_out) in cfgs.chunks(threads).zip(out.chunks_mut(threads)) {
+        std::thread::scope(|s| {
+            for (cfg, slot) in chunk_cfg.iter().zip(chunk_out.iter_mut()) {
+                s.spawn(move || *slot = Some(run(cfg.clone(), trials)));
+            }
+        });
+    }
+    out.into_iter().map(|r| r.unwrap_or_else(|| Err(Error::invalid("threads", "a run did not finish")))).collect()
+}
+
+/// The metrics of a whole run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// One entry per completed trial.
+    pub trials: Vec<TrialMetrics>,
+    /// Why the run ended early, if it did.
+    pub diverged: Option<Divergence>,
+}
+
+/// Runs up to `trials` trials, stopping at a divergence.
+pub fn run(cfg: SimConfig, trials: usize) -> Result<RunSummary> {
+    if trials == 0 {
+        return Err(Error::invalid("trials", "must be >= 1"));
+    }
+    let mut sim = Simulation::new(cfg)?;
+    let mut out = Vec::with_capacity(trials);
+    for _ in 0..trials {
+        match sim.run_trial(None)? {
+            Some(m) => out.push(m),
+            None => break,
+        }
+    }
+    Ok(RunSummary { trials: out, diverged: sim.diverged.clone() })
+}
