@@ -1,0 +1,336 @@
+//! The shared two-link planar link model: Table 1's link data, the payload, the inertia matrix
+//! `M(theta)` and the Coriolis and centripetal vector of eq. (1), and joint friction.
+//!
+//! Both arms use the same link dynamics. With `alpha`, `beta`, `delta` the constant inertia
+//! sums below, the planar (no gravity) two-link inertia matrix is
+//!
+//! ```text
+//! M(theta) = [ alpha + 2 beta cos(theta2)   delta + beta cos(theta2) ]
+//!            [ delta + beta cos(theta2)     delta                    ]
+//! alpha = I1 + m1 lc1^2 + I2 + m2 (l1^2 + lc2^2),  beta = m2 l1 lc2,  delta = I2 + m2 lc2^2
+//! ```
+//!
+//! and the Coriolis and centripetal vector (on the left-hand side, `M theta'' + c = tau`) is
+//! `c = beta sin(theta2) [-(2 theta1' theta2' + theta2'^2), theta1'^2]`.
+//! Here `m2`, `lc2` and `I2` are link 2 *combined with the payload* (see [`Payload`]).
+
+use crate::error::{require_non_negative, require_positive, Error, Result};
+use nalgebra::{Matrix2, Vector2};
+
+/// Table 1's link data (SI units): lengths, centre-of-mass distances from the joint, masses,
+/// and inertias about each link's centre of mass. Only link 1's length enters the dynamics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkData {
+    /// Link lengths `l1, l2` (m).
+    pub length: Vector2<f64>,
+    /// Centre-of-mass distances `lc1, lc2` from joints 1 and 2 (m).
+    pub com: Vector2<f64>,
+    /// Link masses `m1, m2` (kg).
+    pub mass: Vector2<f64>,
+    /// Link inertias `I1, I2` about their centres of mass (kg m^2).
+    pub inertia: Vector2<f64>,
+}
+
+impl LinkData {
+    /// Table 1: lengths 0.343, 0.264 m; centres of mass 0.159, 0.055 m; masses 1.51,
+    /// 0.87326 kg; inertias 39170.18e-6, 8082.84e-6 kg m^2.
+    pub fn paper() -> Self {
+        LinkData {
+            length: Vector2::new(0.343, 0.264),
+            com: Vector2::new(0.159, 0.055),
+            mass: Vector2::new(1.51, 0.87326),
+            inertia: Vector2::new(39170.18e-6, 8082.84e-6),
+        }
+    }
+
+    /// Checks that lengths are positive and masses, centre distances and inertias are `>= 0`.
+    pub fn validate(&self) -> Result<()> {
+        for i in 0..2 {
+            require_positive("link_length", self.length[i])?;
+            require_non_negative("link_com", self.com[i])?;
+            require_non_negative("link_mass", self.mass[i])?;
+            require_non_negative("link_inertia", self.inertia[i])?;
+        }
+        Ok(())
+    }
+}
+
+impl Default for LinkData {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+/// A payload carried by link 2: a body of `mass` whose centre lies `distance` from joint 2
+/// along link 2, with its own `inertia` about that centre.
+///
+/// It is merged with link 2 into one rigid body: combined mass `m2' = m2 + mp`, combined
+/// centre `lc2' = (m2 lc2 + mp dp) / m2'`, and inertia about the combined centre by the
+/// parallel-axis theorem, `I2' = I2 + m2 (lc2 - lc2')^2 + Ip + mp (dp - lc2')^2`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Payload {
+    /// Payload mass `mp` (kg); the experiments use 0.54 kg (section 4.1).
+    pub mass: f64,
+    /// Distance `dp` of the payload's centre from joint 2 along link 2 (m); 0.175 m.
+    pub distance: f64,
+    /// Payload inertia `Ip` about its own centre (kg m^2); 0 is a point mass. NOTES.md
+    /// "Natural frequencies": about 0.027 kg m^2 reproduces the paper's 2.0 Hz.
+    pub inertia: f64,
+}
+
+impl Payload {
+    /// Default payload distance from joint 2 (m), section 4.1.
+    pub const PAPER_DISTANCE: f64 = 0.175;
+
+    /// A point-mass payload of `mass` kg, 0.175 m from joint 2 (section 4.1).
+    pub fn point(mass: f64) -> Self {
+        Payload {
+            mass,
+            distance: Self::PAPER_DISTANCE,
+            inertia: 0.0,
+        }
+    }
+
+    /// No payload.
+    pub fn none() -> Self {
+        Self::point(0.0)
+    }
+
+    /// Checks that mass, distance and inertia are finite and `>= 0`.
+    pub fn validate(&self) -> Result<()> {
+        require_non_negative("payload", self.mass)?;
+        require_non_negative("payload_distance", self.distance)?;
+        require_non_negative("payload_inertia", self.inertia)?;
+        Ok(())
+    }
+}
+
+/// The constant inertia sums of the two-link model, precomputed from [`LinkData`] and a
+/// [`Payload`] so that one evaluation of `M(theta)` costs one cosine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkInertia {
+    /// `alpha = I1 + m1 lc1^2 + I2' + m2' (l1^2 + lc2'^2)` (kg m^2).
+    pub alpha: f64,
+    /// `beta = m2' l1 lc2'` (kg m^2).
+    pub beta: f64,
+    /// `delta = I2' + m2' lc2'^2` (kg m^2).
+    pub delta: f64,
+}
+
+impl LinkInertia {
+    /// Merges the payload into link 2 (see [`Payload`]) and forms the inertia sums.
+    /// Fails if the data are invalid or `M(theta)` would be singular for some `theta2`.
+    pub fn new(links: &LinkData, payload: &Payload) -> Result<Self> {
+        links.validate()?;
+        payload.validate()?;
+        let (m1, m2) = (links.mass[0], links.mass[1]);
+        let (lc1, lc2) = (links.com[0], links.com[1]);
+        let l1 = links.length[0];
+        let m2c = m2 + payload.mass;
+        let (lc2c, i2c) = if m2c > 0.0 {
+            let c = (m2 * lc2 + payload.mass * payload.distance) / m2c;
+            let i = links.inertia[1]
+                + m2 * (lc2 - c).powi(2)
+                + payload.inertia
+                + payload.mass * (payload.distance - c).powi(2);
+            (c, i)
+        } else {
+            (0.0, links.inertia[1] + payload.inertia)
+        };
+        let alpha = links.inertia[0] + m1 * lc1 * lc1 + i2c + m2c * (l1 * l1 + lc2c * lc2c);
+        let beta = m2c * l1 * lc2c;
+        let delta = i2c + m2c * lc2c * lc2c;
+        // det M = (alpha - delta) delta - beta^2 cos^2 >= (alpha - delta) delta - beta^2.
+        let min_det = (alpha - delta) * delta - beta * beta;
+        if !(delta > 0.0 && min_det > 0.0) {
+            return Err(Error::invalid(
+                "link_inertia",
+                format!(
+                    "the link data give a singular inertia matrix M(theta) (min det = {min_det:e}); \
+                     link inertias must be > 0"
+                ),
+            ));
+        }
+        Ok(LinkInertia { alpha, beta, delta })
+    }
+
+    /// The inertia matrix `M(theta)` of eq. (1) / (51); it depends on `theta2` only.
+    #[inline]
+    pub fn mass_matrix(&self, theta2: f64) -> Matrix2<f64> {
+        self.mass_matrix_cos(theta2.cos())
+    }
+
+    /// `M(theta)` from `cos(theta2)`.
+    #[inline]
+    pub fn mass_matrix_cos(&self, c2: f64) -> Matrix2<f64> {
+        let m12 = self.delta + self.beta * c2;
+        Matrix2::new(self.alpha + 2.0 * self.beta * c2, m12, m12, self.delta)
+    }
+
+    /// The Coriolis and centripetal vector `c(theta, theta')` of eq. (1) from `sin(theta2)`.
+    #[inline]
+    pub fn coriolis_sin(&self, s2: f64, dtheta: &Vector2<f64>) -> Vector2<f64> {
+        let h = self.beta * s2;
+        Vector2::new(
+            -h * (2.0 * dtheta[0] * dtheta[1] + dtheta[1] * dtheta[1]),
+            h * dtheta[0] * dtheta[0],
+        )
+    }
+
+    /// Solves `(M(theta) + diag(extra)) a = rhs` in closed form (2x2 inverse), one `sin_cos`
+    /// being already done by the caller (`c2 = cos(theta2)`).
+    #[inline]
+    pub fn solve_cos(&self, c2: f64, extra: &Vector2<f64>, rhs: &Vector2<f64>) -> Vector2<f64> {
+        let m11 = self.alpha + 2.0 * self.beta * c2 + extra[0];
+        let m12 = self.delta + self.beta * c2;
+        let m22 = self.delta + extra[1];
+        let inv_det = 1.0 / (m11 * m22 - m12 * m12);
+        Vector2::new(
+            (m22 * rhs[0] - m12 * rhs[1]) * inv_det,
+            (m11 * rhs[1] - m12 * rhs[0]) * inv_det,
+        )
+    }
+}
+
+/// Joint friction: viscous plus a smooth Coulomb model,
+/// `D(v) = b v + Fc tanh(v / width)` per joint (the `D` of eq. (52)).
+///
+/// `tanh` reaches 76 % of `Fc` at `|v| = width`. The smooth model's slope at rest, `Fc / width`,
+/// is a stiff damping term: RK4 stays stable while `dt Fc / (J width) < 2.7`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Friction {
+    /// Viscous coefficients `b` (N m s/rad).
+    pub viscous: Vector2<f64>,
+    /// Coulomb levels `Fc` (N m).
+    pub coulomb: Vector2<f64>,
+    /// Velocity width of the smooth Coulomb model (rad/s).
+    pub width: f64,
+}
+
+impl Friction {
+    /// Default width of the smooth Coulomb model, 0.05 rad/s (provisional).
+    pub const DEFAULT_WIDTH: f64 = 0.05;
+
+    /// No friction.
+    pub fn zero() -> Self {
+        Friction {
+            viscous: Vector2::zeros(),
+            coulomb: Vector2::zeros(),
+            width: Self::DEFAULT_WIDTH,
+        }
+    }
+
+    /// Checks the coefficients (finite, `>= 0`) and the width (`> 0`); the names are the
+    /// Python keywords (`viscous_name`, `coulomb_name`, `coulomb_width`).
+    pub fn validate(&self, viscous_name: &'static str, coulomb_name: &'static str) -> Result<()> {
+        for i in 0..2 {
+            require_non_negative(viscous_name, self.viscous[i])?;
+            require_non_negative(coulomb_name, self.coulomb[i])?;
+        }
+        require_positive("coulomb_width", self.width)?;
+        Ok(())
+    }
+
+    /// Whether the Coulomb term is present (lets the hot path skip the `tanh`).
+    #[inline]
+    pub fn has_coulomb(&self) -> bool {
+        self.coulomb[0] != 0.0 || self.coulomb[1] != 0.0
+    }
+
+    /// The friction torque `D(v)` opposing the motion (to be subtracted).
+    #[inline]
+    pub fn torque(&self, v: &Vector2<f64>) -> Vector2<f64> {
+        let mut d = self.viscous.component_mul(v);
+        if self.has_coulomb() {
+            let inv_w = 1.0 / self.width;
+            d[0] += self.coulomb[0] * (v[0] * inv_w).tanh();
+            d[1] += self.coulomb[1] * (v[1] * inv_w).tanh();
+        }
+        d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn mass_matrix_matches_the_textbook_closed_form() {
+        let d = LinkData::paper();
+        let li = LinkInertia::new(&d, &Payload::none()).unwrap();
+        let th2: f64 = 0.7;
+        let (m1, m2, l1, lc1, lc2, i1, i2) = (
+            d.mass[0],
+            d.mass[1],
+            d.length[0],
+            d.com[0],
+            d.com[1],
+            d.inertia[0],
+            d.inertia[1],
+        );
+        let m11 =
+            m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * th2.cos()) + i1 + i2;
+        let m12 = m2 * (lc2 * lc2 + l1 * lc2 * th2.cos()) + i2;
+        let m = li.mass_matrix(th2);
+        assert_relative_eq!(m[(0, 0)], m11, max_relative = 1e-14);
+        assert_relative_eq!(m[(0, 1)], m12, max_relative = 1e-14);
+        assert_relative_eq!(m[(1, 0)], m12, max_relative = 1e-14);
+        assert_relative_eq!(m[(1, 1)], m2 * lc2 * lc2 + i2, max_relative = 1e-14);
+    }
+
+    #[test]
+    fn point_payload_adds_its_parallel_axis_terms() {
+        // A point mass mp at dp adds mp dp^2 to M22 and mp (l1^2 + dp^2 + 2 l1 dp c) to M11.
+        let d = LinkData::paper();
+        let a = LinkInertia::new(&d, &Payload::none()).unwrap();
+        let b = LinkInertia::new(&d, &Payload::point(0.54)).unwrap();
+        let (mp, dp, l1) = (0.54, 0.175, 0.343);
+        let c: f64 = 0.3_f64.cos();
+        let dm = b.mass_matrix(0.3) - a.mass_matrix(0.3);
+        assert_relative_eq!(dm[(1, 1)], mp * dp * dp, max_relative = 1e-12);
+        assert_relative_eq!(
+            dm[(0, 1)],
+            mp * (dp * dp + l1 * dp * c),
+            max_relative = 1e-12
+        );
+        assert_relative_eq!(
+            dm[(0, 0)],
+            mp * (l1 * l1 + dp * dp + 2.0 * l1 * dp * c),
+            max_relative = 1e-12
+        );
+    }
+
+    #[test]
+    fn closed_form_solve_inverts_the_mass_matrix() {
+        let li = LinkInertia::new(&LinkData::paper(), &Payload::point(0.54)).unwrap();
+        let extra = Vector2::new(0.0111, 0.0085);
+        let rhs = Vector2::new(0.3, -1.2);
+        let c = 1.1_f64.cos();
+        let a = li.solve_cos(c, &extra, &rhs);
+        let m = li.mass_matrix_cos(c) + Matrix2::from_diagonal(&extra);
+        assert_relative_eq!(m * a, rhs, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn bad_link_data_is_rejected_by_name() {
+        let mut d = LinkData::paper();
+        d.mass[1] = -1.0;
+        let e = LinkInertia::new(&d, &Payload::none()).unwrap_err();
+        assert!(e.to_string().starts_with("link_mass"));
+        let e = LinkInertia::new(&LinkData::paper(), &Payload::point(f64::NAN)).unwrap_err();
+        assert!(e.to_string().starts_with("payload"));
+    }
+
+    #[test]
+    fn smooth_coulomb_friction() {
+        let f = Friction {
+            viscous: Vector2::new(0.1, 0.2),
+            coulomb: Vector2::new(0.5, 0.0),
+            width: 0.05,
+        };
+        let d = f.torque(&Vector2::new(1.0, -2.0));
+        assert_relative_eq!(d[0], 0.1 + 0.5 * (20.0_f64).tanh(), epsilon = 1e-15);
+        assert_relative_eq!(d[1], -0.4, epsilon = 1e-15);
+    }
+}
