@@ -243,11 +243,22 @@ impl Friction {
         let mut d = self.viscous.component_mul(v);
         if self.has_coulomb() {
             let inv_w = 1.0 / self.width;
-            d[0] += self.coulomb[0] * (v[0] * inv_w).tanh();
-            d[1] += self.coulomb[1] * (v[1] * inv_w).tanh();
+            d[0] += self.coulomb[0] * tanh(v[0] * inv_w);
+            d[1] += self.coulomb[1] * tanh(v[1] * inv_w);
         }
         d
     }
+}
+
+/// `tanh(x) = expm1(2x) / (expm1(2x) + 2)`, saturated to +-1 beyond |x| = 20 (where
+/// `1 - tanh` is below 1e-17). Within a few ulp of `f64::tanh` and cheaper than libm's.
+#[inline]
+fn tanh(x: f64) -> f64 {
+    if x.abs() > 20.0 {
+        return x.signum();
+    }
+    let e = (2.0 * x).exp_m1();
+    e / (e + 2.0)
 }
 
 #[cfg(test)]
@@ -320,6 +331,16 @@ mod tests {
         assert!(e.to_string().starts_with("link_mass"));
         let e = LinkInertia::new(&LinkData::paper(), &Payload::point(f64::NAN)).unwrap_err();
         assert!(e.to_string().starts_with("payload"));
+    }
+
+    #[test]
+    fn tanh_agrees_with_libm() {
+        for i in -4000..=4000 {
+            let x = i as f64 * 0.0123;
+            assert!((tanh(x) - x.tanh()).abs() <= 4.0 * f64::EPSILON * x.tanh().abs().max(1e-300));
+        }
+        assert_eq!(tanh(1e300), 1.0);
+        assert_eq!(tanh(-1e300), -1.0);
     }
 
     #[test]
