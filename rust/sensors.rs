@@ -39,6 +39,30 @@ pub enum Quantization {
     Floor,
 }
 
+impl Quantization {
+    /// Parses `"off"`, `"nearest"` or `"floor"` (the Python keyword `mode`).
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "off" => Ok(Quantization::Off),
+            "nearest" => Ok(Quantization::Nearest),
+            "floor" => Ok(Quantization::Floor),
+            other => Err(Error::invalid(
+                "mode",
+                format!("must be 'off', 'nearest' or 'floor', got {other:?}"),
+            )),
+        }
+    }
+
+    /// The name accepted by [`Quantization::from_name`].
+    pub fn name(&self) -> &'static str {
+        match self {
+            Quantization::Off => "off",
+            Quantization::Nearest => "nearest",
+            Quantization::Floor => "floor",
+        }
+    }
+}
+
 /// An incremental encoder: `counts_per_rev` counts per revolution of the measured angle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Encoder {
@@ -273,7 +297,13 @@ impl VelocityFilter {
 /// Truncates each commanded torque to `[-u_max, u_max]` (section 4.1). NaN stays NaN.
 #[inline]
 pub fn saturate(u: &Vector2<f64>, u_max: f64) -> Vector2<f64> {
-    u.map(|v| v.clamp(-u_max, u_max))
+    u.map(|v| saturate_value(v, u_max))
+}
+
+/// Truncates one torque to `[-u_max, u_max]`; `u_max` must be `>= 0`.
+#[inline]
+pub fn saturate_value(v: f64, u_max: f64) -> f64 {
+    v.clamp(-u_max, u_max)
 }
 
 /// A validated torque limit `u_max > 0` (N m); 1 N m on the platform.
@@ -333,6 +363,14 @@ mod tests {
             0.123
         );
         assert!(Encoder::new(0.5, Quantization::Off).is_err());
+        assert_eq!(
+            Quantization::from_name("floor").unwrap(),
+            Quantization::Floor
+        );
+        assert!(Quantization::from_name("ceil")
+            .unwrap_err()
+            .to_string()
+            .starts_with("mode"));
         assert_relative_eq!(
             Encoder::paper_rotor(1).unwrap().counts_per_rev(),
             4096.0 * 80.0

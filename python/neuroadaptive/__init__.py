@@ -1,5 +1,19 @@
 """neuroadaptive: multirate neural-adaptive control with hashed CMAC networks."""
 
-from neuroadaptive._core import __version__
+from neuroadaptive._core import (
+    Encoder,
+    FlexibleJointArm,
+    RigidArm,
+    VelocityFilter,
+    __version__,
+    saturate,
+)
 
-__all__ = ["__version__"]
+__all__ = [
+    "Encoder",
+    "FlexibleJointArm",
+    "RigidArm",
+    "VelocityFilter",
+    "__version__",
+    "saturate",
+]

@@ -92,6 +92,18 @@ pub fn free_frequencies(arm: &FlexibleJointArm, theta2: f64) -> Result<Vector2<f
     Ok(Vector2::new(ev[2].max(0.0).sqrt(), ev[3].max(0.0).sqrt()) / (2.0 * PI))
 }
 
+impl FlexibleJointArm {
+    /// Natural frequencies (Hz, ascending) at `theta2`: [`locked_rotor_frequencies`] if
+    /// `locked_rotors`, else [`free_frequencies`].
+    pub fn natural_frequencies(&self, theta2: f64, locked_rotors: bool) -> Result<Vector2<f64>> {
+        if locked_rotors {
+            locked_rotor_frequencies(self, theta2)
+        } else {
+            free_frequencies(self, theta2)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
