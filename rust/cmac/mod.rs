@@ -1,1 +1,1030 @@
-//! Hashed CMAC (section 4.4).
+//! Hashed CMAC (section 4.4): `n` bounded inputs, `m` displaced layers of `q` intervals per
+//! input, one active hypercube per layer, hash-coded into a physical memory of `M` cells that
+//! hold `k` outputs each.
+//!
+//! Geometry. Input `i` is clamped to `[lower_i, upper_i]` and normalised, `s_i in [0, 1]`.
+//! Layer `l` quantises `q s_i` after displacing it by `o_{l,i} = ((l d_i) mod m) / m` of one
+//! cell width ([`offsets`]), so its cell coordinate is `a_{l,i} = floor(q s_i + o_{l,i})`, in
+//! `0..=q` (a displaced layer needs `q + 1` cells to cover the range). The coordinate is
+//! computed exactly in integers: with the fine position `u_i = floor(m q s_i) = b_i m + g_i`,
+//! `a_{l,i} = b_i + [r_{l,i} + g_i >= m]`, `r_{l,i} = (l d_i) mod m`.
+//!
+//! Output. A binary basis: `phi` has the value `c = norm / sqrt(m)` on each active cell (`2c`
+//! on a cell that two layers hit), so `||phi|| = norm` without collisions, and
+//! `y_j = phi^T w_j = c sum_l w[cell_l, j]`.
+//!
+//! Memory. One contiguous `Vec<f64>`, cell-major: the `k` outputs of a cell are adjacent.
+
+pub mod active;
+pub mod hash;
+pub mod offsets;
+pub mod persist;
+
+pub use active::ActiveCells;
+
+use crate::error::{require_all_finite, require_non_negative, require_positive, Error, Result};
+
+/// Largest number of inputs accepted.
+pub const MAX_INPUTS: usize = 1 << 16;
+/// Largest number of outputs accepted.
+pub const MAX_OUTPUTS: usize = 1 << 16;
+/// Largest number of layers accepted.
+pub const MAX_LAYERS: usize = 1 << 20;
+/// Largest number of quantisation intervals accepted.
+pub const MAX_QUANTIZATION: usize = 1 << 20;
+/// Largest physical memory accepted (cells are addressed with `u32`).
+pub const MAX_MEMORY: usize = u32::MAX as usize;
+
+/// Everything that fixes a CMAC except its displacement vector (which defaults to
+/// [`offsets::default_displacement`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CmacConfig {
+    /// Lower bound of each input (inputs below are clamped and counted).
+    pub lower: Vec<f64>,
+    /// Upper bound of each input (inputs above are clamped and counted).
+    pub upper: Vec<f64>,
+    /// Number of outputs `k` that share one indexing (six in the paper).
+    pub outputs: usize,
+    /// Number of layers `m` (the paper's 350, 400, 700 or 800).
+    pub layers: usize,
+    /// Number of intervals `q` per input per layer (ten in the paper).
+    pub quantization: usize,
+    /// Number of physical memory cells `M` (40,000 in the paper).
+    pub memory: usize,
+    /// `||phi||` without collisions; the basis value is `c = norm / sqrt(m)` (paper: 0.1).
+    pub norm: f64,
+    /// Seed of the hash.
+    pub seed: u64,
+}
+
+impl CmacConfig {
+    /// The paper's network (section 4.4) on the given bounds: six outputs, 400 layers, ten
+    /// intervals, 40,000 cells, `||phi|| = 0.1`, seed 0.
+    pub fn paper(lower: Vec<f64>, upper: Vec<f64>) -> CmacConfig {
+        CmacConfig {
+            lower,
+            upper,
+            outputs: 6,
+            layers: 400,
+            quantization: 10,
+            memory: 40_000,
+            norm: 0.1,
+            seed: 0,
+        }
+    }
+}
+
+/// A hashed binary CMAC with its weights.
+#[derive(Debug, Clone)]
+pub struct Cmac {
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    outputs: usize,
+    layers: usize,
+    quantization: usize,
+    memory: usize,
+    norm: f64,
+    seed: u64,
+    displacement: Vec<u64>,
+    /// `m q / (upper_i - lower_i)`: fine steps per unit of input.
+    scale: Vec<f64>,
+    /// `(l d_i) mod m`, input-major.
+    residues: Vec<u32>,
+    /// `S_l` of [`hash`].
+    salts: Vec<u64>,
+    /// `R_i` of [`hash`].
+    multipliers: Vec<u64>,
+    /// `c = norm / sqrt(m)`.
+    basis: f64,
+    /// `1 / m`.
+    inv_layers: f64,
+    /// `M x k` weights, cell-major.
+    weights: Vec<f64>,
+    /// Sparse-set slots used to find the distinct active cells without clearing.
+    slot: Vec<u32>,
+    /// How many times each input was clamped.
+    clamp_counts: Vec<u64>,
+}
+
+fn check_count(name: &'static str, value: usize, max: usize) -> Result<()> {
+    if value == 0 || value > max {
+        Err(Error::invalid(
+            name,
+            format!("must be an integer in 1..={max}, got {value}"),
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+fn zeroed<T: Clone + Default>(name: &'static str, len: usize) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len)
+        .map_err(|_| Error::invalid(name, format!("too large: cannot allocate {len} entries")))?;
+    v.resize(len, T::default());
+    Ok(v)
+}
+
+impl Cmac {
+    /// A CMAC with the default displacement vector and zero weights.
+    pub fn new(cfg: CmacConfig) -> Result<Cmac> {
+        let d = offsets::default_displacement(cfg.lower.len().min(MAX_INPUTS), cfg.layers.max(1));
+        Cmac::with_displacement(cfg, d)
+    }
+
+    /// A CMAC with the given displacement vector (components coprime with `layers`) and zero
+    /// weights. Every argument is validated; the error names it and its allowed range.
+    pub fn with_displacement(cfg: CmacConfig, displacement: Vec<u64>) -> Result<Cmac> {
+        let n = cfg.lower.len();
+        check_count("lower", n, MAX_INPUTS).map_err(|_| {
+            Error::invalid(
+                "lower",
+                format!("must have 1..={MAX_INPUTS} entries, got {n}"),
+            )
+        })?;
+        if cfg.upper.len() != n {
+            return Err(Error::invalid(
+                "upper",
+                format!(
+                    "must have as many entries as lower ({n}), got {}",
+                    cfg.upper.len()
+                ),
+            ));
+        }
+        require_all_finite("lower", &cfg.lower)?;
+        require_all_finite("upper", &cfg.upper)?;
+        check_count("outputs", cfg.outputs, MAX_OUTPUTS)?;
+        check_count("layers", cfg.layers, MAX_LAYERS)?;
+        check_count("quantization", cfg.quantization, MAX_QUANTIZATION)?;
+        check_count("memory", cfg.memory, MAX_MEMORY)?;
+        require_positive("norm", cfg.norm)?;
+        offsets::validate_displacement(&displacement, n, cfg.layers)?;
+        let fine = (cfg.layers * cfg.quantization) as f64;
+        let mut scale = Vec::with_capacity(n);
+        for i in 0..n {
+            let (lo, hi) = (cfg.lower[i], cfg.upper[i]);
+            let s = fine / (hi - lo);
+            if lo >= hi || !(hi - lo).is_finite() || !s.is_finite() {
+                return Err(Error::invalid(
+                    "upper",
+                    format!(
+                        "must exceed lower by a finite, non-negligible range at every index, \
+                         got lower[{i}] = {lo}, upper[{i}] = {hi}"
+                    ),
+                ));
+            }
+            scale.push(s);
+        }
+        let cells = cfg.memory.checked_mul(cfg.outputs).ok_or_else(|| {
+            Error::invalid(
+                "memory",
+                format!(
+                    "memory * outputs overflows, got {} * {}",
+                    cfg.memory, cfg.outputs
+                ),
+            )
+        })?;
+        let weights = zeroed("memory", cells)?;
+        let slot = zeroed("memory", cfg.memory)?;
+        let residues = offsets::residues(&displacement, cfg.layers);
+        let salts = (0..cfg.layers)
+            .map(|l| hash::layer_salt(cfg.seed, l))
+            .collect();
+        let multipliers = (0..n)
+            .map(|i| hash::input_multiplier(cfg.seed, i))
+            .collect();
+        Ok(Cmac {
+            basis: cfg.norm / (cfg.layers as f64).sqrt(),
+            inv_layers: 1.0 / cfg.layers as f64,
+            clamp_counts: vec![0; n],
+            lower: cfg.lower,
+            upper: cfg.upper,
+            outputs: cfg.outputs,
+            layers: cfg.layers,
+            quantization: cfg.quantization,
+            memory: cfg.memory,
+            norm: cfg.norm,
+            seed: cfg.seed,
+            displacement,
+            scale,
+            residues,
+            salts,
+            multipliers,
+            weights,
+            slot,
+        })
+    }
+
+    /// The configuration this network was built from.
+    pub fn config(&self) -> CmacConfig {
+        CmacConfig {
+            lower: self.lower.clone(),
+            upper: self.upper.clone(),
+            outputs: self.outputs,
+            layers: self.layers,
+            quantization: self.quantization,
+            memory: self.memory,
+            norm: self.norm,
+            seed: self.seed,
+        }
+    }
+
+    /// Number of inputs `n`.
+    pub fn inputs(&self) -> usize {
+        self.lower.len()
+    }
+    /// Number of outputs `k`.
+    pub fn outputs(&self) -> usize {
+        self.outputs
+    }
+    /// Number of layers `m`.
+    pub fn layers(&self) -> usize {
+        self.layers
+    }
+    /// Intervals per input per layer `q`.
+    pub fn quantization(&self) -> usize {
+        self.quantization
+    }
+    /// Physical memory cells `M`.
+    pub fn memory(&self) -> usize {
+        self.memory
+    }
+    /// `||phi||` without collisions.
+    pub fn norm(&self) -> f64 {
+        self.norm
+    }
+    /// Hash seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+    /// Lower input bounds.
+    pub fn lower(&self) -> &[f64] {
+        &self.lower
+    }
+    /// Upper input bounds.
+    pub fn upper(&self) -> &[f64] {
+        &self.upper
+    }
+    /// The displacement vector `d` (layer `l` is offset by `((l d_i) mod m) / m` cells).
+    pub fn displacement(&self) -> &[u64] {
+        &self.displacement
+    }
+    /// The offset `o_{l,i} = ((l d_i) mod m) / m` of layer `l` along input `i`, in cell widths.
+    pub fn offset(&self, layer: usize, input: usize) -> f64 {
+        f64::from(self.residues[input * self.layers + layer]) * self.inv_layers
+    }
+    /// The binary basis value `c = norm / sqrt(m)`.
+    pub fn basis_value(&self) -> f64 {
+        self.basis
+    }
+
+    /// The weights, `M x k`, cell-major (`w[cell * k + j]`).
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// Replaces all weights (`M k` finite values, cell-major).
+    pub fn set_weights(&mut self, weights: &[f64]) -> Result<()> {
+        if weights.len() != self.weights.len() {
+            return Err(Error::invalid(
+                "weights",
+                format!(
+                    "must have memory * outputs = {} entries, got {}",
+                    self.weights.len(),
+                    weights.len()
+                ),
+            ));
+        }
+        require_all_finite("weights", weights)?;
+        self.weights.copy_from_slice(weights);
+        Ok(())
+    }
+
+    /// Sets every weight to zero.
+    pub fn clear_weights(&mut self) {
+        self.weights.fill(0.0);
+    }
+
+    /// `max |w|` over the whole memory (Fig. 6's convergence check).
+    pub fn max_abs_weight(&self) -> f64 {
+        self.weights.iter().fold(0.0, |a, w| a.max(w.abs()))
+    }
+
+    /// Total number of clamped input components since construction or the last reset.
+    pub fn clamp_count(&self) -> u64 {
+        self.clamp_counts.iter().sum()
+    }
+    /// Number of times each input was clamped.
+    pub fn clamp_counts(&self) -> &[u64] {
+        &self.clamp_counts
+    }
+    /// Sets the clamp counts to zero.
+    pub fn reset_clamp_counts(&mut self) {
+        self.clamp_counts.fill(0);
+    }
+
+    /// Preallocated active cells for this network.
+    pub fn active_cells(&self) -> ActiveCells {
+        ActiveCells::new(self.layers, self.memory)
+    }
+
+    fn check_active(&self, active: &ActiveCells) -> Result<()> {
+        if active.cells.len() != self.layers || active.memory != self.memory {
+            return Err(Error::invalid(
+                "active",
+                format!(
+                    "must be made for this CMAC ({} layers, {} cells), got {} layers, {} cells",
+                    self.layers,
+                    self.memory,
+                    active.cells.len(),
+                    active.memory
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn check_input(&self, name: &'static str, x: &[f64]) -> Result<()> {
+        if x.len() != self.inputs() {
+            return Err(Error::invalid(
+                name,
+                format!(
+                    "must have length inputs = {}, got {}",
+                    self.inputs(),
+                    x.len()
+                ),
+            ));
+        }
+        require_all_finite(name, x)
+    }
+
+    /// Indexes input `x`: finds each layer's physical cell and the distinct cells with their
+    /// multiplicities. Out-of-range components are clamped and counted; NaN or infinite
+    /// components, or a wrong length, are errors (nothing is counted then). No allocation.
+    pub fn index(&mut self, x: &[f64], active: &mut ActiveCells) -> Result<()> {
+        self.check_active(active)?;
+        self.check_input("x", x)?;
+        self.locate(x, active);
+        self.deduplicate(active);
+        Ok(())
+    }
+
+    /// The physical cell of every layer (the hot loop; inputs already validated).
+    fn locate(&mut self, x: &[f64], active: &mut ActiveCells) {
+        let m = self.layers;
+        let m64 = m as u64;
+        let fine_max = m64 * self.quantization as u64;
+        let keys = &mut active.keys[..m];
+        keys.fill(0);
+        let mut base = 0u64;
+        for (i, &xi) in x.iter().enumerate() {
+            let (lo, hi) = (self.lower[i], self.upper[i]);
+            let xc = if xi < lo {
+                self.clamp_counts[i] += 1;
+                lo
+            } else if xi > hi {
+                self.clamp_counts[i] += 1;
+                hi
+            } else {
+                xi
+            };
+            // Fine position u = floor(m q s) in 0..=m q (`as` truncates, and saturates).
+            let u = (((xc - lo) * self.scale[i]) as u64).min(fine_max);
+            // u = b m + g exactly: a float estimate of u / m is off by at most one.
+            let mut b = (u as f64 * self.inv_layers) as u64;
+            if b * m64 > u {
+                b -= 1;
+            } else if (b + 1) * m64 <= u {
+                b += 1;
+            }
+            let g = u - b * m64;
+            let r = self.multipliers[i];
+            base = base.wrapping_add(b.wrapping_mul(r));
+            // Layer l moves to the next cell when r_{l,i} + g >= m.
+            let threshold = (m64 - g) as u32;
+            add_carries(keys, &self.residues[i * m..(i + 1) * m], threshold, r);
+        }
+        let memory = self.memory as u64;
+        for ((cell, &key), &salt) in active.cells.iter_mut().zip(keys.iter()).zip(&self.salts) {
+            *cell = hash::physical_cell(key.wrapping_add(base), salt, memory);
+        }
+        active.deduplicated = false;
+    }
+
+    /// Finds the distinct cells with a sparse set (`slot` is never cleared: an entry counts
+    /// only if it points back at its cell).
+    fn deduplicate(&mut self, active: &mut ActiveCells) {
+        active.distinct.clear();
+        active.multiplicity.clear();
+        for &c in &active.cells {
+            let pos = self.slot[c as usize] as usize;
+            if pos < active.distinct.len() && active.distinct[pos] == c {
+                active.multiplicity[pos] += 1;
+            } else {
+                self.slot[c as usize] = active.distinct.len() as u32;
+                active.distinct.push(c);
+                active.multiplicity.push(1);
+            }
+        }
+        active.deduplicated = true;
+    }
+
+    /// The network output, `y_j = c sum_l w[cell_l, j]` (a cell hit by two layers counts
+    /// twice, as in `phi`). `out` must have length `outputs`. No allocation.
+    pub fn output(&self, active: &ActiveCells, out: &mut [f64]) -> Result<()> {
+        self.check_active(active)?;
+        if out.len() != self.outputs {
+            return Err(Error::invalid(
+                "out",
+                format!(
+                    "must have length outputs = {}, got {}",
+                    self.outputs,
+                    out.len()
+                ),
+            ));
+        }
+        let (w, cells, c) = (&self.weights[..], &active.cells[..], self.basis);
+        match self.outputs {
+            1 => sum_fixed::<1>(w, cells, c, out),
+            2 => sum_fixed::<2>(w, cells, c, out),
+            3 => sum_fixed::<3>(w, cells, c, out),
+            4 => sum_fixed::<4>(w, cells, c, out),
+            6 => sum_fixed::<6>(w, cells, c, out),
+            k => {
+                out.fill(0.0);
+                for &cell in cells {
+                    let row = &w[cell as usize * k..cell as usize * k + k];
+                    for (o, v) in out.iter_mut().zip(row) {
+                        *o += v;
+                    }
+                }
+                for o in out.iter_mut() {
+                    *o *= c;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Indexes `x` and returns its output (allocates: a convenience for diagnostics).
+    pub fn evaluate(&mut self, x: &[f64]) -> Result<Vec<f64>> {
+        let mut active = self.active_cells();
+        self.index(x, &mut active)?;
+        let mut out = vec![0.0; self.outputs];
+        self.output(&active, &mut out)?;
+        Ok(out)
+    }
+
+    /// Outputs for `N` inputs at once: `xs` is `N x n` row-major, `out` is `N x k`. Every row
+    /// is validated before any is evaluated; the results equal `N` calls of [`Self::output`]
+    /// bit for bit. Allocates one scratch [`ActiveCells`] per call.
+    pub fn output_batch(&mut self, xs: &[f64], out: &mut [f64]) -> Result<()> {
+        let (n, k) = (self.inputs(), self.outputs);
+        if xs.len() % n != 0 {
+            return Err(Error::invalid(
+                "X",
+                format!("must have {n} columns, got {} values", xs.len()),
+            ));
+        }
+        let rows = xs.len() / n;
+        if out.len() != rows * k {
+            return Err(Error::invalid(
+                "out",
+                format!("must have {rows} x {k} entries, got {}", out.len()),
+            ));
+        }
+        if let Some(p) = xs.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "X",
+                format!(
+                    "must be finite, got {} at row {}, column {}",
+                    xs[p],
+                    p / n,
+                    p % n
+                ),
+            ));
+        }
+        let mut active = self.active_cells();
+        for (x, y) in xs.chunks_exact(n).zip(out.chunks_exact_mut(k)) {
+            self.locate(x, &mut active);
+            self.output(&active, y)?;
+        }
+        Ok(())
+    }
+
+    /// Hash collisions of input `x` (see [`ActiveCells::collisions`]); allocates.
+    pub fn collisions(&mut self, x: &[f64]) -> Result<usize> {
+        let mut active = self.active_cells();
+        self.index(x, &mut active)?;
+        Ok(active.collisions())
+    }
+
+    pub(crate) fn check_update(
+        &self,
+        active: &ActiveCells,
+        zeta: &[f64],
+        gamma: f64,
+        nu: f64,
+        learn: &[bool],
+    ) -> Result<()> {
+        self.check_active(active)?;
+        if !active.deduplicated {
+            return Err(Error::invalid(
+                "active",
+                "must be filled by Cmac::index before an update",
+            ));
+        }
+        if zeta.len() != self.outputs {
+            return Err(Error::invalid(
+                "zeta",
+                format!(
+                    "must have length outputs = {}, got {}",
+                    self.outputs,
+                    zeta.len()
+                ),
+            ));
+        }
+        require_all_finite("zeta", zeta)?;
+        require_non_negative("gamma", gamma)?;
+        require_non_negative("nu", nu)?;
+        if learn.len() != self.outputs {
+            return Err(Error::invalid(
+                "learn",
+                format!(
+                    "must have length outputs = {}, got {}",
+                    self.outputs,
+                    learn.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Delta rule, eq. (36): `dw = gamma (phi^T zeta - nu w)` on the active cells only
+    /// (leakage too: NOTES "Leakage"), for the outputs whose `learn` entry is true. A cell that
+    /// `p` layers hit has `phi = p c`, and every change is computed from the weights before the
+    /// update: `w <- w + gamma (p c zeta_j - nu w)`, once per distinct cell. No allocation.
+    pub fn delta_update(
+        &mut self,
+        active: &ActiveCells,
+        zeta: &[f64],
+        gamma: f64,
+        nu: f64,
+        learn: &[bool],
+    ) -> Result<()> {
+        self.check_update(active, zeta, gamma, nu, learn)?;
+        let (w, c) = (&mut self.weights[..], self.basis);
+        let (cells, mult) = (&active.distinct[..], &active.multiplicity[..]);
+        match self.outputs {
+            1 => delta_fixed::<1>(w, cells, mult, c, zeta, gamma, nu, learn),
+            2 => delta_fixed::<2>(w, cells, mult, c, zeta, gamma, nu, learn),
+            3 => delta_fixed::<3>(w, cells, mult, c, zeta, gamma, nu, learn),
+            4 => delta_fixed::<4>(w, cells, mult, c, zeta, gamma, nu, learn),
+            6 => delta_fixed::<6>(w, cells, mult, c, zeta, gamma, nu, learn),
+            k => {
+                for (&cell, &p) in cells.iter().zip(mult) {
+                    let phi = f64::from(p) * c;
+                    let row = &mut w[cell as usize * k..cell as usize * k + k];
+                    for ((wj, &z), &on) in row.iter_mut().zip(zeta).zip(learn) {
+                        if on {
+                            *wj += gamma * (phi * z - nu * *wj);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Mutable weights for the update laws of [`crate::learn`].
+    pub(crate) fn weights_mut(&mut self) -> &mut [f64] {
+        &mut self.weights
+    }
+}
+
+/// `keys[l] += R` for every layer whose offset residue reaches `threshold`.
+#[inline(always)]
+fn add_carries(keys: &mut [u64], residues: &[u32], threshold: u32, r: u64) {
+    for (k, &res) in keys.iter_mut().zip(residues) {
+        *k = k.wrapping_add(r & u64::from(res >= threshold).wrapping_neg());
+    }
+}
+
+#[inline(always)]
+fn sum_fixed<const K: usize>(w: &[f64], cells: &[u32], c: f64, out: &mut [f64]) {
+    let mut acc = [0.0; K];
+    for &cell in cells {
+        if let Some(row) = w
+            .get(cell as usize * K..)
+            .and_then(|s| s.first_chunk::<K>())
+        {
+            for j in 0..K {
+                acc[j] += row[j];
+            }
+        }
+    }
+    for (o, a) in out.iter_mut().zip(acc) {
+        *o = c * a;
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn delta_fixed<const K: usize>(
+    w: &mut [f64],
+    cells: &[u32],
+    mult: &[u32],
+    c: f64,
+    zeta: &[f64],
+    gamma: f64,
+    nu: f64,
+    learn: &[bool],
+) {
+    let mut g = [0.0; K];
+    let mut cz = [0.0; K];
+    for j in 0..K {
+        g[j] = if learn[j] { gamma } else { 0.0 };
+        cz[j] = c * zeta[j];
+    }
+    for (&cell, &p) in cells.iter().zip(mult) {
+        let p = f64::from(p);
+        if let Some(row) = w
+            .get_mut(cell as usize * K..)
+            .and_then(|s| s.first_chunk_mut::<K>())
+        {
+            for j in 0..K {
+                row[j] += g[j] * (p * cz[j] - nu * row[j]);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    /// A small deterministic generator for test inputs.
+    struct Lcg(u64);
+    impl Lcg {
+        fn uniform(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    fn paper(memory: usize, layers: usize) -> Cmac {
+        let n = 14;
+        let lower = (0..n).map(|i| -1.0 - i as f64).collect();
+        let upper = (0..n).map(|i| 1.0 + 0.5 * i as f64).collect();
+        Cmac::new(CmacConfig {
+            memory,
+            layers,
+            ..CmacConfig::paper(lower, upper)
+        })
+        .unwrap()
+    }
+
+    fn random_x(c: &Cmac, rng: &mut Lcg) -> Vec<f64> {
+        (0..c.inputs())
+            .map(|i| c.lower[i] + (c.upper[i] - c.lower[i]) * rng.uniform())
+            .collect()
+    }
+
+    /// The cells from the definition: `a_{l,i} = floor(q s_i + o_{l,i})`, hashed by `hash`.
+    fn cells_by_definition(c: &Cmac, x: &[f64]) -> Vec<u32> {
+        (0..c.layers)
+            .map(|l| {
+                let a: Vec<u64> = (0..c.inputs())
+                    .map(|i| {
+                        let s = ((x[i] - c.lower[i]) / (c.upper[i] - c.lower[i])).clamp(0.0, 1.0);
+                        (c.quantization as f64 * s + c.offset(l, i)).floor() as u64
+                    })
+                    .collect();
+                let key = hash::coordinate_key(&c.multipliers, &a);
+                hash::physical_cell(key, c.salts[l], c.memory as u64)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn exactly_m_cells_matching_the_definition() {
+        let mut c = paper(40_000, 400);
+        let mut a = c.active_cells();
+        let mut rng = Lcg(1);
+        for _ in 0..50 {
+            let x = random_x(&c, &mut rng);
+            c.index(&x, &mut a).unwrap();
+            assert_eq!(a.cells().len(), 400);
+            assert!(a.cells().iter().all(|&k| (k as usize) < 40_000));
+            assert_eq!(a.cells(), &cells_by_definition(&c, &x)[..]);
+            let p: u32 = a.multiplicity().iter().sum();
+            assert_eq!(p, 400);
+        }
+        assert_eq!(c.clamp_count(), 0);
+    }
+
+    #[test]
+    fn close_inputs_share_all_but_n_layers_and_far_inputs_none() {
+        let mut c = paper(40_000, 400);
+        let (mut a, mut b) = (c.active_cells(), c.active_cells());
+        let mut rng = Lcg(2);
+        let mut far_shared = 0;
+        for _ in 0..20 {
+            let x = random_x(&c, &mut rng);
+            // Move every input by 0.9 of one fine step (cell width / m) within range.
+            let y: Vec<f64> = (0..14)
+                .map(|i| {
+                    let step = 0.9 * (c.upper[i] - c.lower[i]) / 4000.0;
+                    if x[i] + step <= c.upper[i] {
+                        x[i] + step
+                    } else {
+                        x[i] - step
+                    }
+                })
+                .collect();
+            c.index(&x, &mut a).unwrap();
+            c.index(&y, &mut b).unwrap();
+            let same = a
+                .cells()
+                .iter()
+                .zip(b.cells())
+                .filter(|(p, q)| p == q)
+                .count();
+            assert!(same >= 400 - 14, "only {same} layers shared");
+            // Two cell widths apart along input 0: no layer keeps its virtual cell.
+            let mut z = x.clone();
+            let width = (c.upper[0] - c.lower[0]) / 10.0;
+            z[0] = if x[0] + 2.0 * width <= c.upper[0] {
+                x[0] + 2.0 * width
+            } else {
+                x[0] - 2.0 * width
+            };
+            c.index(&z, &mut b).unwrap();
+            far_shared += a
+                .cells()
+                .iter()
+                .zip(b.cells())
+                .filter(|(p, q)| p == q)
+                .count();
+        }
+        // Only hash collisions remain: about 400 / 40,000 per input pair.
+        assert!(far_shared <= 2, "{far_shared}");
+    }
+
+    #[test]
+    fn output_is_linear_in_the_weights() {
+        let mut c = paper(4_000, 50);
+        let mut a = c.active_cells();
+        c.index(&random_x(&c, &mut Lcg(3)), &mut a).unwrap();
+        let w1: Vec<f64> = (0..24_000).map(|i| (i as f64).sin()).collect();
+        let w2: Vec<f64> = (0..24_000).map(|i| (0.3 * i as f64).cos()).collect();
+        let mut y1 = [0.0; 6];
+        let mut y2 = [0.0; 6];
+        let mut y3 = [0.0; 6];
+        c.set_weights(&w1).unwrap();
+        c.output(&a, &mut y1).unwrap();
+        c.set_weights(&w2).unwrap();
+        c.output(&a, &mut y2).unwrap();
+        let w3: Vec<f64> = w1.iter().zip(&w2).map(|(p, q)| p - 2.5 * q).collect();
+        c.set_weights(&w3).unwrap();
+        c.output(&a, &mut y3).unwrap();
+        for j in 0..6 {
+            assert_relative_eq!(y3[j], y1[j] - 2.5 * y2[j], epsilon = 1e-12);
+            // y = c sum_l w[cell_l]
+            let direct: f64 = a
+                .cells()
+                .iter()
+                .map(|&k| w1[k as usize * 6 + j])
+                .sum::<f64>()
+                * c.basis_value();
+            assert_relative_eq!(y1[j], direct, epsilon = 1e-12);
+        }
+    }
+
+    #[test]
+    fn delta_update_follows_eq_36_with_doubled_cells() {
+        // A tiny memory forces collisions: many cells are hit by two or more layers.
+        let mut c = paper(37, 64);
+        let mut a = c.active_cells();
+        let w0: Vec<f64> = (0..37 * 6).map(|i| 0.1 * (i as f64 * 0.7).sin()).collect();
+        c.set_weights(&w0).unwrap();
+        let x = random_x(&c, &mut Lcg(4));
+        c.index(&x, &mut a).unwrap();
+        assert!(a.collisions() > 0);
+        let zeta = [0.5, -1.0, 2.0, 0.0, 3.0, -0.25];
+        let learn = [true, true, false, true, true, true];
+        let (gamma, nu) = (0.2, 2.0);
+        c.delta_update(&a, &zeta, gamma, nu, &learn).unwrap();
+        // Dense phi from the definition: c for every layer that hits the cell.
+        let mut phi = vec![0.0; 37];
+        for &k in a.cells() {
+            phi[k as usize] += c.basis_value();
+        }
+        for cell in 0..37 {
+            for j in 0..6 {
+                let old = w0[cell * 6 + j];
+                let want = if phi[cell] > 0.0 && learn[j] {
+                    old + gamma * (phi[cell] * zeta[j] - nu * old)
+                } else {
+                    old
+                };
+                assert_relative_eq!(c.weights()[cell * 6 + j], want, epsilon = 1e-15);
+            }
+        }
+    }
+
+    #[test]
+    fn collisions_equal_a_direct_count() {
+        let mut c = paper(1_000, 400);
+        let mut a = c.active_cells();
+        let mut rng = Lcg(5);
+        for _ in 0..20 {
+            c.index(&random_x(&c, &mut rng), &mut a).unwrap();
+            let cells = a.cells();
+            let direct = (0..400)
+                .filter(|&l| (0..400).any(|j| j != l && cells[j] == cells[l]))
+                .count();
+            assert_eq!(a.collisions(), direct);
+            assert!(direct > 0);
+        }
+    }
+
+    #[test]
+    fn clamps_are_counted_and_bad_input_is_an_error() {
+        let mut c = paper(1_000, 10);
+        let mut a = c.active_cells();
+        let mut x = vec![0.0; 14];
+        x[3] = 1e9;
+        x[5] = -1e9;
+        c.index(&x, &mut a).unwrap();
+        assert_eq!(c.clamp_count(), 2);
+        assert_eq!(c.clamp_counts()[3], 1);
+        let mut at_bound = x.clone();
+        at_bound[3] = c.upper[3];
+        at_bound[5] = c.lower[5];
+        let mut b = c.active_cells();
+        c.index(&at_bound, &mut b).unwrap();
+        assert_eq!(a.cells(), b.cells());
+        x[0] = f64::NAN;
+        assert!(c
+            .index(&x, &mut a)
+            .unwrap_err()
+            .to_string()
+            .starts_with("x:"));
+        assert!(c.index(&x[..3], &mut a).is_err());
+        assert_eq!(c.clamp_count(), 2);
+        let mut other = paper(999, 10).active_cells();
+        assert!(c.index(&at_bound, &mut other).is_err());
+        assert!(c.delta_update(&a, &[0.0; 5], 0.1, 0.1, &[true; 6]).is_err());
+        assert!(c
+            .delta_update(&a, &[0.0; 6], -0.1, 0.1, &[true; 6])
+            .is_err());
+        assert!(c
+            .delta_update(&a, &[0.0; 6], 0.1, f64::NAN, &[true; 6])
+            .is_err());
+    }
+
+    #[test]
+    fn bad_configurations_name_the_argument() {
+        let base = CmacConfig::paper(vec![0.0, 0.0], vec![1.0, 1.0]);
+        let cases: Vec<(CmacConfig, &str)> = vec![
+            (
+                CmacConfig {
+                    layers: 0,
+                    ..base.clone()
+                },
+                "layers",
+            ),
+            (
+                CmacConfig {
+                    quantization: 0,
+                    ..base.clone()
+                },
+                "quantization",
+            ),
+            (
+                CmacConfig {
+                    memory: 0,
+                    ..base.clone()
+                },
+                "memory",
+            ),
+            (
+                CmacConfig {
+                    outputs: 0,
+                    ..base.clone()
+                },
+                "outputs",
+            ),
+            (
+                CmacConfig {
+                    norm: -1.0,
+                    ..base.clone()
+                },
+                "norm",
+            ),
+            (
+                CmacConfig {
+                    upper: vec![1.0, 0.0],
+                    ..base.clone()
+                },
+                "upper",
+            ),
+            (
+                CmacConfig {
+                    upper: vec![1.0],
+                    ..base.clone()
+                },
+                "upper",
+            ),
+            (
+                CmacConfig {
+                    lower: vec![0.0, f64::INFINITY],
+                    ..base.clone()
+                },
+                "lower",
+            ),
+            (
+                CmacConfig {
+                    lower: vec![],
+                    upper: vec![],
+                    ..base.clone()
+                },
+                "lower",
+            ),
+            (
+                CmacConfig {
+                    lower: vec![-1e308, 0.0],
+                    upper: vec![1e308, 1.0],
+                    ..base.clone()
+                },
+                "upper",
+            ),
+        ];
+        for (cfg, name) in cases {
+            match Cmac::new(cfg) {
+                Err(Error::InvalidArgument { name: got, .. }) => assert_eq!(got, name),
+                other => panic!("{name}: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn batch_equals_single_outputs_bit_for_bit() {
+        let mut c = paper(5_000, 100);
+        let w: Vec<f64> = (0..30_000).map(|i| (i as f64 * 0.01).sin()).collect();
+        c.set_weights(&w).unwrap();
+        let mut rng = Lcg(6);
+        let xs: Vec<f64> = (0..10).flat_map(|_| random_x(&c, &mut rng)).collect();
+        let mut out = vec![0.0; 60];
+        c.output_batch(&xs, &mut out).unwrap();
+        for (x, y) in xs.chunks(14).zip(out.chunks(6)) {
+            assert_eq!(c.evaluate(x).unwrap(), y);
+        }
+        let mut bad = xs.clone();
+        bad[20] = f64::INFINITY;
+        assert!(c
+            .output_batch(&bad, &mut out)
+            .unwrap_err()
+            .to_string()
+            .contains("row 1, column 6"));
+    }
+
+    #[test]
+    fn generic_output_count_matches_fixed() {
+        // k = 5 takes the generic path; compare with the definition.
+        let lower = vec![0.0; 3];
+        let upper = vec![1.0; 3];
+        let mut c = Cmac::new(CmacConfig {
+            outputs: 5,
+            layers: 7,
+            memory: 11,
+            ..CmacConfig::paper(lower, upper)
+        })
+        .unwrap();
+        let w: Vec<f64> = (0..55).map(|i| i as f64).collect();
+        c.set_weights(&w).unwrap();
+        let mut a = c.active_cells();
+        c.index(&[0.2, 0.5, 0.9], &mut a).unwrap();
+        let mut y = [0.0; 5];
+        c.output(&a, &mut y).unwrap();
+        for (j, yj) in y.iter().enumerate() {
+            let direct: f64 = a.cells().iter().map(|&k| w[k as usize * 5 + j]).sum();
+            assert_relative_eq!(*yj, direct * c.basis_value(), epsilon = 1e-12);
+        }
+        c.delta_update(&a, &[1.0; 5], 1.0, 0.0, &[true, false, true, false, true])
+            .unwrap();
+        let k = a.distinct()[0] as usize;
+        let p = f64::from(a.multiplicity()[0]);
+        assert_relative_eq!(
+            c.weights()[k * 5],
+            w[k * 5] + p * c.basis_value(),
+            epsilon = 1e-12
+        );
+        assert_eq!(c.weights()[k * 5 + 1], w[k * 5 + 1]);
+    }
+}
