@@ -10,6 +10,7 @@ pub mod error;
 pub mod learn;
 pub mod plant;
 pub mod sensors;
+pub mod sim;
 pub mod trajectory;
 
 #[cfg(feature = "python")]

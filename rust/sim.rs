@@ -153,7 +153,14 @@ impl Simulation {
                 State::Rigid(x)
             }
         };
-        Ok(Simulation { cfg, controller, state, step: 0, trial: 0, diverged: None })
+        Ok(Simulation {
+            cfg,
+            controller,
+            state,
+            step: 0,
+            trial: 0,
+            diverged: None,
+        })
     }
 
     /// Replaces the plant state (8 or 4 entries, matching the plant).
@@ -163,7 +170,10 @@ impl Simulation {
             (State::Flexible(s), 8) => s.copy_from_slice(x),
             (State::Rigid(s), 4) => s.copy_from_slice(x),
             (State::Flexible(_), n) | (State::Rigid(_), n) => {
-                return Err(Error::invalid("x0", format!("has {n} entries; the plant has {}", self.state_len())))
+                return Err(Error::invalid(
+                    "x0",
+                    format!("has {n} entries; the plant has {}", self.state_len()),
+                ))
             }
         }
         Ok(())
@@ -244,7 +254,11 @@ impl Simulation {
             self.advance(&u, sub_dt);
             self.step += 1;
             if let Some(reason) = self.violation() {
-                self.diverged = Some(Divergence { time: self.time(), trial: self.trial, reason });
+                self.diverged = Some(Divergence {
+                    time: self.time(),
+                    trial: self.trial,
+                    reason,
+                });
                 return Ok(None);
             }
         }
@@ -255,7 +269,10 @@ impl Simulation {
             self.diverged = Some(Divergence {
                 time: self.time(),
                 trial: self.trial,
-                reason: format!("trial RMS error {rms} rad above the bound {}", self.cfg.bounds.rms_max),
+                reason: format!(
+                    "trial RMS error {rms} rad above the bound {}",
+                    self.cfg.bounds.rms_max
+                ),
             });
             return Ok(None);
         }
@@ -290,7 +307,11 @@ impl Simulation {
             }
         };
         match &self.cfg.sensing {
-            Sensing::Ideal => Measurement { theta, phi, velocities: Some((theta_dot, phi_dot)) },
+            Sensing::Ideal => Measurement {
+                theta,
+                phi,
+                velocities: Some((theta_dot, phi_dot)),
+            },
             Sensing::Encoders(enc) => Measurement {
                 theta: enc.links(&theta),
                 phi: enc.rotors(&phi),
@@ -319,7 +340,10 @@ impl Simulation {
         if !finite {
             Some("the plant state turned non-finite".into())
         } else if theta > self.cfg.bounds.theta_max {
-            Some(format!("|theta| = {theta} rad beyond the bound {}", self.cfg.bounds.theta_max))
+            Some(format!(
+                "|theta| = {theta} rad beyond the bound {}",
+                self.cfg.bounds.theta_max
+            ))
         } else {
             None
         }
@@ -352,7 +376,9 @@ pub fn run_many(cfgs: &[SimConfig], trials: usize, threads: usize) -> Vec<Result
             }
         });
     }
-    out.into_iter().map(|r| r.unwrap_or_else(|| Err(Error::invalid("threads", "a run did not finish")))).collect()
+    out.into_iter()
+        .map(|r| r.unwrap_or_else(|| Err(Error::invalid("threads", "a run did not finish"))))
+        .collect()
 }
 
 /// The metrics of a whole run.
@@ -377,5 +403,66 @@ pub fn run(cfg: SimConfig, trials: usize) -> Result<RunSummary> {
             None => break,
         }
     }
-    Ok(RunSummary { trials: out, diverged: sim.diverged.clone() })
+    Ok(RunSummary {
+        trials: out,
+        diverged: sim.diverged.clone(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::backstepping::{BacksteppingGains, Stiffness};
+    use crate::control::multirate::{Arm, FastLaw};
+    use crate::trajectory::Sinusoid;
+    use std::f64::consts::PI;
+
+    fn config(theta_max: f64) -> SimConfig {
+        let mut arm = crate::plant::FlexibleJointParams::paper(0.54);
+        arm.rotor_friction.viscous = Vector2::new(0.3, 0.3);
+        SimConfig {
+            plant: PlantModel::Flexible(FlexibleJointArm::new(arm).unwrap()),
+            controller: ControllerConfig {
+                arm: Arm::Flexible(Stiffness::Identical),
+                fast_dt: 0.0005,
+                law: FastLaw::Backstepping(BacksteppingGains::paper()),
+                network: None,
+                trajectory: Sinusoid::paper(),
+                filter: (25.0 * PI, 0.707),
+                u_max: 1.0,
+            },
+            plant_substeps: 1,
+            sensing: Sensing::Ideal,
+            trial_steps: 2000,
+            bounds: DivergenceBounds {
+                theta_max,
+                rms_max: 1.0,
+            },
+        }
+    }
+
+    #[test]
+    fn trials_carry_state_and_are_deterministic() {
+        let a = run(config(PI), 3).unwrap();
+        let b = run(config(PI), 3).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.trials.len(), 3);
+        assert!(a.diverged.is_none());
+        assert!(a.trials.iter().all(|m| m.rms.is_finite() && m.rms > 0.0));
+        let threaded = run_many(&[config(PI), config(PI)], 3, 2);
+        assert_eq!(threaded[1].as_ref().unwrap(), &a);
+    }
+
+    #[test]
+    fn a_theta_bound_below_the_trajectory_ends_the_run() {
+        // The trajectory reaches 23 deg on joint 1; a 1 deg bound must trip within a period.
+        let mut cfg = config(1.0_f64.to_radians());
+        cfg.trial_steps = 40_000;
+        let r = run(cfg, 2).unwrap();
+        let d = r.diverged.expect("the bound must trip");
+        assert_eq!(d.trial, 0);
+        assert!(d.reason.contains("|theta|"), "{}", d.reason);
+        assert!(r.trials.is_empty());
+        assert!(d.time > 0.0 && d.time < 20.0);
+    }
 }

@@ -1,19 +1,35 @@
-"""neuroadaptive: multirate neural-adaptive control with hashed CMAC networks."""
+"""neuroadaptive: multirate neural-adaptive control with hashed CMAC networks.
 
+A Rust core (CMAC hashing and weight updates, RK4 robot plants, the 2 kHz closed loop)
+reproducing Richert, Masaud and Macnab, "Discrete-time weight updates in neural-adaptive
+control", with a thin Python layer for experiments.
+"""
+
+from neuroadaptive import paper
 from neuroadaptive._core import (
     Encoder,
     FlexibleJointArm,
+    MultirateController,
     RigidArm,
+    Simulation,
     VelocityFilter,
     __version__,
     saturate,
 )
+from neuroadaptive.experiment import ExperimentConfig, Result, run, run_many
 
 __all__ = [
     "Encoder",
+    "ExperimentConfig",
     "FlexibleJointArm",
+    "MultirateController",
+    "Result",
     "RigidArm",
+    "Simulation",
     "VelocityFilter",
     "__version__",
+    "paper",
+    "run",
+    "run_many",
     "saturate",
 ]

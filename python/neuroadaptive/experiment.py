@@ -24,7 +24,8 @@ import numpy as np
 from neuroadaptive import _core
 
 #: Names of the weight-update rules: eq. (36), and eq. (12) integrated over the period.
-UPDATE_RULES = ("delta", "rectangle", "trapezoid", "adams_bashforth2", "adams_bashforth3", "simpson")
+UPDATE_RULES = ("delta", "rectangle", "trapezoid", "adams_bashforth_2", "adams_bashforth_3",
+                "simpson")
 #: Fast feedback laws.
 CONTROLLERS = ("backstepping", "pid")
 #: Plants.
@@ -94,7 +95,7 @@ class ExperimentConfig:
     stiffness: Pair = (4.0, 4.0)
     rotor_viscous: Pair = (0.0, 0.0)  # not given by the paper (NOTES #5): provisional
     rotor_coulomb: Pair = (0.0, 0.0)  # not given by the paper (NOTES #5): provisional
-    coulomb_width: float = 0.01  # rad/s, width of the smooth Coulomb model
+    coulomb_width: float = 0.05  # rad/s, width of the smooth Coulomb model
     link_viscous: Pair = (0.0, 0.0)
     plant_substeps: int = 1
     # --- the trajectory (section 4.1) ---

@@ -8,6 +8,7 @@
 //! The multirate controller (network at 50-100 Hz, feedback at 2 kHz) builds on these.
 
 pub mod backstepping;
+pub mod multirate;
 pub mod pid;
 
 pub use backstepping::{

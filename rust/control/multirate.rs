@@ -141,7 +141,9 @@ pub struct ControllerConfig {
 impl ControllerConfig {
     /// Network period `h` (s).
     pub fn network_period(&self) -> Option<f64> {
-        self.network.as_ref().map(|n| n.period_steps as f64 * self.fast_dt)
+        self.network
+            .as_ref()
+            .map(|n| n.period_steps as f64 * self.fast_dt)
     }
 }
 
@@ -258,13 +260,20 @@ impl MultirateController {
             (FastLaw::Pid(gains), _) => {
                 Feedback::Pid(Pid::new(gains, cfg.fast_dt, IntegralRule::ForwardEuler)?)
             }
-            (FastLaw::Backstepping(g), Arm::Flexible(stiffness)) => Feedback::Flexible(g, stiffness),
-            (FastLaw::Backstepping(g), Arm::Rigid) => Feedback::Rigid(RigidGains::new(g.lambda(), g.g1())?),
+            (FastLaw::Backstepping(g), Arm::Flexible(stiffness)) => {
+                Feedback::Flexible(g, stiffness)
+            }
+            (FastLaw::Backstepping(g), Arm::Rigid) => {
+                Feedback::Rigid(RigidGains::new(g.lambda(), g.g1())?)
+            }
         };
         let network = match &cfg.network {
             None => None,
             Some(_) if matches!(feedback, Feedback::Pid(_)) => {
-                return Err(Error::invalid("network", "the PID baseline runs without a network"))
+                return Err(Error::invalid(
+                    "network",
+                    "the PID baseline runs without a network",
+                ))
             }
             Some(n) => Some(Network::new(n, &cfg)?),
         };
@@ -345,9 +354,17 @@ impl MultirateController {
             }
             None => self.filter_velocities(m),
         };
-        let meas = FlexMeasurement { theta: m.theta, theta_dot, phi: m.phi, phi_dot };
+        let meas = FlexMeasurement {
+            theta: m.theta,
+            theta_dot,
+            phi: m.phi,
+            phi_dot,
+        };
         let desired = self.cfg.trajectory.sample(t);
-        let mut info = StepInfo { error: m.theta - desired.theta, ..self.last };
+        let mut info = StepInfo {
+            error: m.theta - desired.theta,
+            ..self.last
+        };
         info.network_sample = false;
         info.collisions = 0;
         if let Some(net) = self.network.as_mut() {
@@ -359,7 +376,9 @@ impl MultirateController {
         self.steps += 1;
         let u_raw = match &mut self.feedback {
             Feedback::Pid(pid) => pid.step(&meas.theta, &meas.theta_dot, &desired),
-            law => law.backstepping(&meas, &desired, &self.held).map_or(Vector2::zeros(), |b| b.0),
+            law => law
+                .backstepping(&meas, &desired, &self.held)
+                .map_or(Vector2::zeros(), |b| b.0),
         };
         let (u, saturated) = self.limit.apply(&u_raw);
         info.u_raw = u_raw;
@@ -395,7 +414,10 @@ impl Network {
         if n.learn.len() != outputs {
             return Err(Error::invalid(
                 "learn",
-                format!("must have {outputs} entries (one per network output), got {}", n.learn.len()),
+                format!(
+                    "must have {outputs} entries (one per network output), got {}",
+                    n.learn.len()
+                ),
             ));
         }
         let (lower, upper) = cfg.arm.network_bounds();
@@ -464,11 +486,113 @@ impl Network {
 /// The CMAC inputs of section 4.4, in [`Arm::network_bounds`]'s order.
 /// Fourteen inputs for the flexible arm, ten (no phi, phi') for the rigid one.
 fn fill_inputs(m: &FlexMeasurement, d: &Desired, x: &mut [f64]) {
-    let groups: [&Vector2<f64>; 7] =
-        [&m.theta, &m.theta_dot, &m.phi, &m.phi_dot, &d.theta, &d.d1, &d.d2];
-    let used: &[usize] = if x.len() == 14 { &[0, 1, 2, 3, 4, 5, 6] } else { &[0, 1, 4, 5, 6] };
+    let groups: [&Vector2<f64>; 7] = [
+        &m.theta,
+        &m.theta_dot,
+        &m.phi,
+        &m.phi_dot,
+        &d.theta,
+        &d.d1,
+        &d.d2,
+    ];
+    let used: &[usize] = if x.len() == 14 {
+        &[0, 1, 2, 3, 4, 5, 6]
+    } else {
+        &[0, 1, 4, 5, 6]
+    };
     for (slot, &g) in x.chunks_exact_mut(2).zip(used) {
         slot[0] = groups[g][0];
         slot[1] = groups[g][1];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(network: bool) -> ControllerConfig {
+        ControllerConfig {
+            arm: Arm::Flexible(Stiffness::Identical),
+            fast_dt: 0.0005,
+            law: FastLaw::Backstepping(BacksteppingGains::paper()),
+            network: network.then(|| NetworkConfig {
+                layers: 20,
+                quantization: 10,
+                memory: 2000,
+                norm: 0.1,
+                seed: 1,
+                period_steps: 40,
+                rule: UpdateRule::Delta,
+                gamma: 0.2,
+                nu: 2.0,
+                learn: vec![true; 6],
+            }),
+            trajectory: Sinusoid::paper(),
+            filter: (25.0 * PI, 0.707),
+            u_max: 1.0,
+        }
+    }
+
+    #[test]
+    fn network_period_must_be_a_whole_number_of_fast_steps() {
+        assert_eq!(period_steps(0.0005, 0.02).unwrap(), 40);
+        assert_eq!(period_steps(0.0005, 0.01).unwrap(), 20);
+        let e = period_steps(0.0005, 1.0 / 300.0).unwrap_err();
+        assert!(e.to_string().starts_with("frequency_hz:"), "{e}");
+        assert!(period_steps(0.0005, 0.0001).is_err());
+    }
+
+    #[test]
+    fn on_the_trajectory_without_a_network_the_torque_is_zero() {
+        let mut c = MultirateController::new(config(false)).unwrap();
+        let d = Sinusoid::paper().sample(0.0);
+        let m = Measurement {
+            theta: d.theta,
+            phi: d.theta,
+            velocities: Some((d.d1, d.d1)),
+        };
+        let u = c.step(0.0, &m).unwrap();
+        assert_eq!(u, Vector2::zeros());
+        assert!(!c.last().network_sample);
+    }
+
+    #[test]
+    fn the_network_samples_every_period_and_holds_its_outputs() {
+        let mut c = MultirateController::new(config(true)).unwrap();
+        let mut samples = vec![];
+        for i in 0..200 {
+            let x = 0.01 * (i as f64 * 0.003).sin();
+            let m = Measurement {
+                theta: Vector2::new(x, -x),
+                phi: Vector2::new(0.5 * x, x),
+                velocities: Some((Vector2::new(0.1, 0.0), Vector2::new(0.0, 0.2))),
+            };
+            c.step(i as f64 * 0.0005, &m).unwrap();
+            if c.last().network_sample {
+                samples.push(i);
+            }
+        }
+        assert_eq!(samples, vec![0, 40, 80, 120, 160]);
+        // After learning from non-zero errors the held terms are the negated outputs (eq. 30).
+        assert!(c.cmac().unwrap().max_abs_weight() > 0.0);
+        assert!(c.held().to_vector().norm() > 0.0);
+    }
+
+    #[test]
+    fn bad_measurements_are_errors_not_nan() {
+        let mut c = MultirateController::new(config(true)).unwrap();
+        let m = Measurement {
+            theta: Vector2::new(f64::NAN, 0.0),
+            phi: Vector2::zeros(),
+            velocities: None,
+        };
+        assert!(c
+            .step(0.0, &m)
+            .unwrap_err()
+            .to_string()
+            .starts_with("theta:"));
+        let mut pid_with_net = config(true);
+        pid_with_net.law = FastLaw::Pid(PidGains::tuned());
+        assert!(MultirateController::new(pid_with_net).is_err());
     }
 }

@@ -4,8 +4,10 @@
 use pyo3::prelude::*;
 
 mod cmac;
+mod config;
 mod errors;
 mod plant;
+mod sim;
 
 /// The compiled extension `neuroadaptive._core`.
 #[pymodule]
@@ -13,5 +15,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     cmac::register(m)?;
     plant::register(m)?;
+    sim::register(m)?;
     Ok(())
 }

@@ -160,7 +160,7 @@ fn rp(v: Vector2<f64>) -> String {
 /// phi2' (rad, rad/s). Build it with `FlexibleJointArm.paper(...)`.
 #[pyclass(name = "FlexibleJointArm", module = "neuroadaptive._core", frozen)]
 pub struct PyFlexibleJointArm {
-    inner: FlexibleJointArm,
+    pub(crate) inner: FlexibleJointArm,
 }
 
 #[pymethods]
@@ -405,7 +405,7 @@ fn friction(
 /// arm's limit for infinite stiffness. Build it with `RigidArm.paper(...)`.
 #[pyclass(name = "RigidArm", module = "neuroadaptive._core", frozen)]
 pub struct PyRigidArm {
-    inner: RigidArm,
+    pub(crate) inner: RigidArm,
 }
 
 #[pymethods]

@@ -1,0 +1,155 @@
+//! Converts the flat parameter dict of `ExperimentConfig.core_config()` into the core's
+//! `ControllerConfig` and `SimConfig`. Conversion and validation only; no defaults live here.
+
+use crate::control::backstepping::{BacksteppingGains, Stiffness};
+use crate::control::multirate::{Arm, ControllerConfig, FastLaw, NetworkConfig};
+use crate::control::pid::PidGains;
+use crate::error::Error;
+use crate::learn::UpdateRule;
+use crate::sensors::{ArmEncoders, Quantization};
+use crate::sim::{DivergenceBounds, PlantModel, Sensing, SimConfig};
+use crate::trajectory::Sinusoid;
+use nalgebra::Vector2;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// The value of `key`, or a ValueError naming the missing key.
+fn item<'py>(d: &Bound<'py, PyDict>, key: &'static str) -> PyResult<Bound<'py, PyAny>> {
+    d.get_item(key)?
+        .ok_or_else(|| Error::invalid(key, "missing from the configuration").into())
+}
+
+/// Maps an extraction failure to a ValueError naming `key`.
+fn typed<T>(key: &'static str, what: &str, r: PyResult<T>) -> PyResult<T> {
+    r.map_err(|e| Error::invalid(key, format!("must be {what} ({e})")).into())
+}
+
+fn float(d: &Bound<'_, PyDict>, key: &'static str) -> PyResult<f64> {
+    typed(key, "a float", item(d, key)?.extract::<f64>())
+}
+
+fn count(d: &Bound<'_, PyDict>, key: &'static str) -> PyResult<usize> {
+    typed(key, "an int >= 0", item(d, key)?.extract::<usize>())
+}
+
+fn flag(d: &Bound<'_, PyDict>, key: &'static str) -> PyResult<bool> {
+    typed(key, "a bool", item(d, key)?.extract::<bool>())
+}
+
+fn text(d: &Bound<'_, PyDict>, key: &'static str) -> PyResult<String> {
+    typed(key, "a str", item(d, key)?.extract::<String>())
+}
+
+fn pair(d: &Bound<'_, PyDict>, key: &'static str) -> PyResult<Vector2<f64>> {
+    let (a, b) = typed(
+        key,
+        "a pair of floats",
+        item(d, key)?.extract::<(f64, f64)>(),
+    )?;
+    Ok(Vector2::new(a, b))
+}
+
+/// The controller part of the configuration.
+pub fn controller(d: &Bound<'_, PyDict>) -> PyResult<ControllerConfig> {
+    let arm = match text(d, "arm")?.as_str() {
+        "flexible" => Arm::Flexible(match text(d, "stiffness_case")?.as_str() {
+            "identical" => Stiffness::Identical,
+            "differing" => Stiffness::differing(pair(d, "stiffness")?)?,
+            other => {
+                let msg = format!("must be 'identical' or 'differing', got {other:?}");
+                return Err(Error::invalid("stiffness_case", msg).into());
+            }
+        }),
+        "rigid" => Arm::Rigid,
+        other => {
+            let msg = format!("must be 'flexible' or 'rigid', got {other:?}");
+            return Err(Error::invalid("arm", msg).into());
+        }
+    };
+    let law = match text(d, "controller")?.as_str() {
+        "backstepping" => {
+            let (l, g1, g2, g3) = typed(
+                "gains",
+                "four pairs (Lambda, G1, G2, G3)",
+                item(d, "gains")?.extract::<((f64, f64), (f64, f64), (f64, f64), (f64, f64))>(),
+            )?;
+            let v = |p: (f64, f64)| Vector2::new(p.0, p.1);
+            FastLaw::Backstepping(BacksteppingGains::new(v(l), v(g1), v(g2), v(g3))?)
+        }
+        "pid" => FastLaw::Pid(match text(d, "pid")?.as_str() {
+            "tuned" => PidGains::tuned(),
+            "pretuned" => PidGains::pretuned(),
+            other => {
+                let msg = format!("must be 'tuned' or 'pretuned', got {other:?}");
+                return Err(Error::invalid("pid", msg).into());
+            }
+        }),
+        other => {
+            let msg = format!("must be 'backstepping' or 'pid', got {other:?}");
+            return Err(Error::invalid("controller", msg).into());
+        }
+    };
+    let network = if flag(d, "network")? {
+        let learn = typed(
+            "learn",
+            "a list of bools",
+            item(d, "learn")?.extract::<Vec<bool>>(),
+        )?;
+        Some(NetworkConfig {
+            layers: count(d, "layers")?,
+            quantization: count(d, "quantization")?,
+            memory: count(d, "memory")?,
+            norm: float(d, "norm")?,
+            seed: typed("seed", "an int >= 0", item(d, "seed")?.extract::<u64>())?,
+            period_steps: count(d, "period_steps")?,
+            rule: UpdateRule::from_name(&text(d, "update")?)?,
+            gamma: float(d, "gamma")?,
+            nu: float(d, "nu")?,
+            learn,
+        })
+    } else {
+        None
+    };
+    let period = float(d, "period")?;
+    let trajectory = Sinusoid::new(
+        pair(d, "amplitude")?,
+        Vector2::new(period, period),
+        Vector2::zeros(),
+    )?;
+    let (omega_f, zeta) = typed(
+        "filter",
+        "a pair (omega_f, zeta)",
+        item(d, "filter")?.extract(),
+    )?;
+    Ok(ControllerConfig {
+        arm,
+        fast_dt: float(d, "fast_dt")?,
+        law,
+        network,
+        trajectory,
+        filter: (omega_f, zeta),
+        u_max: float(d, "u_max")?,
+    })
+}
+
+/// The whole closed-loop configuration for `plant`.
+pub fn simulation(plant: PlantModel, d: &Bound<'_, PyDict>) -> PyResult<SimConfig> {
+    let sensing = if flag(d, "ideal_velocities")? {
+        Sensing::Ideal
+    } else if flag(d, "encoders")? {
+        Sensing::Encoders(ArmEncoders::paper())
+    } else {
+        Sensing::Encoders(ArmEncoders::paper().with_mode(Quantization::Off))
+    };
+    Ok(SimConfig {
+        plant,
+        controller: controller(d)?,
+        plant_substeps: count(d, "plant_substeps")?,
+        sensing,
+        trial_steps: count(d, "trial_steps")?,
+        bounds: DivergenceBounds {
+            theta_max: float(d, "theta_max")?,
+            rms_max: float(d, "rms_max")?,
+        },
+    })
+}
