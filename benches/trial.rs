@@ -1,0 +1,66 @@
+//! One whole 20 s trial of the closed loop at the paper's settings (Table 5, experiment 4:
+//! 2 kHz feedback, a 400-layer CMAC at 50 Hz with the delta rule, encoders and the velocity
+//! filter), and the same trial without the network. Target: at most 10 ms per trial.
+
+use _core::control::backstepping::{BacksteppingGains, Stiffness};
+use _core::control::multirate::{Arm, ControllerConfig, FastLaw, NetworkConfig};
+use _core::learn::UpdateRule;
+use _core::plant::{FlexibleJointArm, FlexibleJointParams};
+use _core::sensors::ArmEncoders;
+use _core::sim::{DivergenceBounds, PlantModel, Sensing, SimConfig, Simulation};
+use _core::trajectory::Sinusoid;
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Vector2;
+use std::f64::consts::PI;
+use std::hint::black_box;
+use std::time::Duration;
+
+fn paper_trial(network: bool) -> SimConfig {
+    let mut params = FlexibleJointParams::paper(0.54);
+    params.rotor_friction.viscous = Vector2::new(0.3, 0.3);
+    SimConfig {
+        plant: PlantModel::Flexible(FlexibleJointArm::new(params).expect("valid arm")),
+        controller: ControllerConfig {
+            arm: Arm::Flexible(Stiffness::Identical),
+            fast_dt: 0.0005,
+            law: FastLaw::Backstepping(BacksteppingGains::paper()),
+            network: network.then(|| NetworkConfig {
+                layers: 400,
+                quantization: 10,
+                memory: 40_000,
+                norm: 0.1,
+                seed: 0,
+                period_steps: 40,
+                rule: UpdateRule::Delta,
+                gamma: 0.2,
+                nu: 2.0,
+                learn: vec![true; 6],
+            }),
+            trajectory: Sinusoid::paper(),
+            filter: (25.0 * PI, 0.707),
+            u_max: 1.0,
+        },
+        plant_substeps: 1,
+        sensing: Sensing::Encoders(ArmEncoders::paper()),
+        trial_steps: 40_000,
+        bounds: DivergenceBounds {
+            theta_max: PI,
+            rms_max: PI,
+        },
+    }
+}
+
+fn trial(c: &mut Criterion) {
+    let mut g = c.benchmark_group("trial_20s_2kHz");
+    g.sample_size(10).measurement_time(Duration::from_secs(5));
+    for (name, network) in [("m400_50Hz_delta", true), ("no_network", false)] {
+        let mut sim = Simulation::new(paper_trial(network)).expect("valid config");
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(sim.run_trial(None).expect("trial runs")));
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, trial);
+criterion_main!(benches);
