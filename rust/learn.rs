@@ -213,7 +213,7 @@ impl Learner {
             let s = &mut self.ring[slot];
             s.cells.clear();
             s.f.clear();
-            for (&cell, &p) in active.distinct().iter().zip(active.multiplicity()) {
+            for (cell, p) in active.distinct() {
                 let phi = f64::from(p) * c;
                 let row = &w[cell as usize * k..cell as usize * k + k];
                 s.cells.push(cell);

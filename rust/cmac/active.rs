@@ -1,5 +1,5 @@
-//! The active cells of one input: one physical cell per layer, and the distinct cells with
-//! their multiplicities (a cell that two layers hit has basis entry `2c`, eq. (36)).
+//! The active cells of one input: one physical cell per layer, and how many layers share each
+//! cell (a cell that two layers hit has basis entry `2c`, eq. (36)).
 
 /// Preallocated result of [`crate::cmac::Cmac::index`]: reuse one per control loop so that
 /// indexing never allocates.
@@ -7,15 +7,15 @@
 pub struct ActiveCells {
     /// The physical cell of each layer, in layer order.
     pub(crate) cells: Vec<u32>,
-    /// The distinct cells, in order of first appearance.
-    pub(crate) distinct: Vec<u32>,
-    /// How many layers hit each distinct cell (`phi` entry = multiplicity times `c`).
+    /// Per layer: the number of layers that hit its cell if this layer is the cell's first
+    /// (lowest-numbered) layer, else 0. So the nonzero entries list the distinct cells once,
+    /// with `phi` entry = multiplicity times `c`.
     pub(crate) multiplicity: Vec<u32>,
     /// Scratch: the hash key of each layer.
-    pub(crate) keys: Vec<u64>,
+    pub(crate) keys: Vec<u32>,
     /// The memory size of the CMAC these cells index (guards against mixing networks).
     pub(crate) memory: usize,
-    /// Whether `distinct` and `multiplicity` are up to date with `cells`.
+    /// Whether `multiplicity` is up to date with `cells`.
     pub(crate) deduplicated: bool,
 }
 
@@ -24,8 +24,7 @@ impl ActiveCells {
     pub fn new(layers: usize, memory: usize) -> ActiveCells {
         ActiveCells {
             cells: vec![0; layers],
-            distinct: Vec::with_capacity(layers),
-            multiplicity: Vec::with_capacity(layers),
+            multiplicity: vec![0; layers],
             keys: vec![0; layers],
             memory,
             deduplicated: false,
@@ -37,14 +36,24 @@ impl ActiveCells {
         &self.cells
     }
 
-    /// The distinct active cells, in order of first appearance.
-    pub fn distinct(&self) -> &[u32] {
-        &self.distinct
-    }
-
-    /// The number of layers that hit each distinct cell (same order as [`Self::distinct`]).
+    /// Per layer, the multiplicity of its cell at the cell's first layer and 0 at the others
+    /// (all 0 before [`crate::cmac::Cmac::index`]).
     pub fn multiplicity(&self) -> &[u32] {
         &self.multiplicity
+    }
+
+    /// The distinct active cells with their multiplicities, in order of first appearance.
+    pub fn distinct(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        self.cells
+            .iter()
+            .zip(&self.multiplicity)
+            .filter(|(_, &p)| p > 0)
+            .map(|(&c, &p)| (c, p))
+    }
+
+    /// Number of distinct active cells.
+    pub fn distinct_count(&self) -> usize {
+        self.multiplicity.iter().filter(|&&p| p > 0).count()
     }
 
     /// Hash collisions: the number of layers whose cell is also another layer's cell, i.e. the

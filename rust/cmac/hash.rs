@@ -1,21 +1,24 @@
 //! Deterministic, seedable hashing of a layer's cell into physical memory (section 4.4).
 //!
 //! The paper stores `m q^n` virtual hypercubes in `M` physical cells by hash coding. This module
-//! fixes one hash, the same on every platform (wrapping 64-bit integer arithmetic only):
+//! fixes one hash, the same on every platform (wrapping integer arithmetic only):
 //!
 //! ```text
-//! mix64(z)    = splitmix64 finaliser:  z ^= z >> 30; z *= 0xBF58476D1CE4E5B9;
-//!                                       z ^= z >> 27; z *= 0x94D049BB133111EB; z ^= z >> 31
-//! S_l         = mix64(seed + (l + 1) G)                   layer salt, G = 0x9E3779B97F4A7C15
-//! R_i         = mix64(mix64(seed ^ P) + (i + 1) G) | 1    odd input multiplier, P = 0x243F6A8885A308D3
-//! key_l       = sum_i a_{l,i} R_i            (mod 2^64)   a_{l,i} = cell coordinate of layer l, input i
-//! cell_l      = floor(M mix64(key_l ^ S_l) / 2^64)        physical cell in 0..M
+//! mix64(z)  = splitmix64 finaliser:  z ^= z >> 30; z *= 0xBF58476D1CE4E5B9;
+//!                                     z ^= z >> 27; z *= 0x94D049BB133111EB; z ^= z >> 31
+//! fmix32(h) = murmur3 finaliser:     h ^= h >> 16; h *= 0x85EBCA6B;
+//!                                     h ^= h >> 13; h *= 0xC2B2AE35; h ^= h >> 16   (mod 2^32)
+//! S_l       = low 32 bits of mix64(seed + (l + 1) G)                 layer salt
+//! R_i       = low 32 bits of mix64(mix64(seed ^ P) + (i + 1) G), | 1 odd input multiplier
+//! key_l     = sum_i a_{l,i} R_i  (mod 2^32)      a_{l,i} = cell coordinate of layer l, input i
+//! cell_l    = floor(M fmix32(key_l ^ S_l) / 2^32)                     physical cell in 0..M
 //! ```
 //!
-//! The key is linear in the coordinates, so the indexing loop can add each input's
-//! contribution to all layers at once; the layer salt and the final mix make the cells of
-//! different layers and of neighbouring coordinates independent. The last step is a
-//! multiply-high range reduction (no modulo bias beyond 2^-64 per cell).
+//! with `G = 0x9E3779B97F4A7C15` and `P = 0x243F6A8885A308D3`. The key is linear in the
+//! coordinates, so the indexing loop adds each input's contribution to all layers at once, in
+//! 32-bit lanes that vectorise; `fmix32` is a bijection, so two cells of one layer share a
+//! physical cell only through the final range reduction (probability `1/M`) or a key
+//! collision (`2^-32`). The salt separates the layers.
 
 /// The golden-ratio increment of splitmix64.
 pub const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -30,29 +33,41 @@ pub const fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// The salt `S_l = mix64(seed + (l + 1) G)` of layer `l`.
-pub fn layer_salt(seed: u64, layer: usize) -> u64 {
-    mix64(seed.wrapping_add((layer as u64).wrapping_add(1).wrapping_mul(GOLDEN)))
-}
-
-/// The odd multiplier `R_i = mix64(mix64(seed ^ P) + (i + 1) G) | 1` of input `i`.
-pub fn input_multiplier(seed: u64, input: usize) -> u64 {
-    let base = mix64(seed ^ MULTIPLIER_STREAM);
-    mix64(base.wrapping_add((input as u64).wrapping_add(1).wrapping_mul(GOLDEN))) | 1
-}
-
-/// The physical cell `floor(M mix64(key ^ salt) / 2^64)` in `0..memory`.
+/// The murmur3 32-bit finaliser: a bijection on `u32` with full avalanche.
 #[inline(always)]
-pub fn physical_cell(key: u64, salt: u64, memory: u64) -> u32 {
-    ((u128::from(mix64(key ^ salt)) * u128::from(memory)) >> 64) as u32
+pub const fn fmix32(mut h: u32) -> u32 {
+    h ^= h >> 16;
+    h = h.wrapping_mul(0x85EB_CA6B);
+    h ^= h >> 13;
+    h = h.wrapping_mul(0xC2B2_AE35);
+    h ^ (h >> 16)
 }
 
-/// The key `sum_i a_i R_i (mod 2^64)` of the cell coordinates `a` under multipliers `r`.
-pub fn coordinate_key(multipliers: &[u64], coordinates: &[u64]) -> u64 {
+/// The salt `S_l` (low 32 bits of `mix64(seed + (l + 1) G)`) of layer `l`.
+pub fn layer_salt(seed: u64, layer: usize) -> u32 {
+    mix64(seed.wrapping_add((layer as u64).wrapping_add(1).wrapping_mul(GOLDEN))) as u32
+}
+
+/// The odd multiplier `R_i` (low 32 bits of `mix64(mix64(seed ^ P) + (i + 1) G)`, `| 1`).
+pub fn input_multiplier(seed: u64, input: usize) -> u32 {
+    let base = mix64(seed ^ MULTIPLIER_STREAM);
+    mix64(base.wrapping_add((input as u64).wrapping_add(1).wrapping_mul(GOLDEN))) as u32 | 1
+}
+
+/// The physical cell `floor(M fmix32(key ^ salt) / 2^32)` in `0..memory` (`memory <= 2^32`).
+#[inline(always)]
+pub fn physical_cell(key: u32, salt: u32, memory: u64) -> u32 {
+    ((u64::from(fmix32(key ^ salt)) * memory) >> 32) as u32
+}
+
+/// The key `sum_i a_i R_i (mod 2^32)` of the cell coordinates `a` under multipliers `r`.
+pub fn coordinate_key(multipliers: &[u32], coordinates: &[u64]) -> u32 {
     multipliers
         .iter()
         .zip(coordinates)
-        .fold(0u64, |k, (&r, &a)| k.wrapping_add(a.wrapping_mul(r)))
+        .fold(0u32, |k, (&r, &a)| {
+            k.wrapping_add((a as u32).wrapping_mul(r))
+        })
 }
 
 #[cfg(test)]
@@ -64,15 +79,18 @@ mod tests {
         // splitmix64 seeded with 0 yields mix64(G), mix64(2G), ...; the first output of the
         // reference generator (Vigna) is 0xE220A8397B1DCDAF.
         assert_eq!(mix64(GOLDEN), 0xE220_A839_7B1D_CDAF);
-        assert_eq!(layer_salt(0, 0), 0xE220_A839_7B1D_CDAF);
+        assert_eq!(layer_salt(0, 0), 0x7B1D_CDAF);
         assert_eq!(mix64(0), 0);
+        // murmur3's fmix32 of 1 (smhasher's reference implementation).
+        assert_eq!(fmix32(1), 0x514E_28B7);
+        assert_eq!(fmix32(0), 0);
     }
 
     #[test]
     fn cells_stay_in_memory_and_spread() {
         let memory = 1000u64;
         let mut hits = vec![0u32; memory as usize];
-        for key in 0..100_000u64 {
+        for key in 0..100_000u32 {
             let c = physical_cell(key, layer_salt(7, 3), memory);
             assert!(u64::from(c) < memory);
             hits[c as usize] += 1;

@@ -17,8 +17,10 @@
 
 pub mod active;
 pub mod hash;
+mod kernels;
 pub mod offsets;
 pub mod persist;
+mod rows;
 
 pub use active::ActiveCells;
 
@@ -29,7 +31,11 @@ pub const MAX_INPUTS: usize = 1 << 16;
 /// Largest number of outputs accepted.
 pub const MAX_OUTPUTS: usize = 1 << 16;
 /// Largest number of layers accepted.
-pub const MAX_LAYERS: usize = 1 << 20;
+pub const MAX_LAYERS: usize = 1 << LAYER_BITS;
+/// Bits of a layer number in the deduplication stamps.
+const LAYER_BITS: u32 = 20;
+const LAYER_MASK: u32 = (1 << LAYER_BITS) - 1;
+const GENERATION_BITS: u32 = 32 - LAYER_BITS;
 /// Largest number of quantisation intervals accepted.
 pub const MAX_QUANTIZATION: usize = 1 << 20;
 /// Largest physical memory accepted (cells are addressed with `u32`).
@@ -91,17 +97,19 @@ pub struct Cmac {
     /// `(l d_i) mod m`, input-major.
     residues: Vec<u32>,
     /// `S_l` of [`hash`].
-    salts: Vec<u64>,
+    salts: Vec<u32>,
     /// `R_i` of [`hash`].
-    multipliers: Vec<u64>,
+    multipliers: Vec<u32>,
     /// `c = norm / sqrt(m)`.
     basis: f64,
     /// `1 / m`.
     inv_layers: f64,
     /// `M x k` weights, cell-major.
     weights: Vec<f64>,
-    /// Sparse-set slots used to find the distinct active cells without clearing.
-    slot: Vec<u32>,
+    /// Per memory cell: generation and first layer (see `deduplicate`).
+    stamps: Vec<u32>,
+    /// Call counter of `deduplicate`, in `1..2^GENERATION_BITS`.
+    generation: u32,
     /// How many times each input was clamped.
     clamp_counts: Vec<u64>,
 }
@@ -185,7 +193,7 @@ impl Cmac {
             )
         })?;
         let weights = zeroed("memory", cells)?;
-        let slot = zeroed("memory", cfg.memory)?;
+        let stamps = zeroed("memory", cfg.memory)?;
         let residues = offsets::residues(&displacement, cfg.layers);
         let salts = (0..cfg.layers)
             .map(|l| hash::layer_salt(cfg.seed, l))
@@ -211,7 +219,8 @@ impl Cmac {
             salts,
             multipliers,
             weights,
-            slot,
+            stamps,
+            generation: 0,
         })
     }
 
@@ -376,7 +385,7 @@ impl Cmac {
         let fine_max = m64 * self.quantization as u64;
         let keys = &mut active.keys[..m];
         keys.fill(0);
-        let mut base = 0u64;
+        let mut base = 0u32;
         for (i, &xi) in x.iter().enumerate() {
             let (lo, hi) = (self.lower[i], self.upper[i]);
             let xc = if xi < lo {
@@ -399,31 +408,45 @@ impl Cmac {
             }
             let g = u - b * m64;
             let r = self.multipliers[i];
-            base = base.wrapping_add(b.wrapping_mul(r));
+            base = base.wrapping_add((b as u32).wrapping_mul(r));
             // Layer l moves to the next cell when r_{l,i} + g >= m.
             let threshold = (m64 - g) as u32;
-            add_carries(keys, &self.residues[i * m..(i + 1) * m], threshold, r);
+            kernels::add_carries(keys, &self.residues[i * m..(i + 1) * m], threshold, r);
         }
-        let memory = self.memory as u64;
-        for ((cell, &key), &salt) in active.cells.iter_mut().zip(keys.iter()).zip(&self.salts) {
-            *cell = hash::physical_cell(key.wrapping_add(base), salt, memory);
-        }
+        kernels::hash_cells(
+            &mut active.cells,
+            keys,
+            &self.salts,
+            base,
+            self.memory as u64,
+        );
         active.deduplicated = false;
     }
 
-    /// Finds the distinct cells with a sparse set (`slot` is never cleared: an entry counts
-    /// only if it points back at its cell).
+    /// Finds each cell's multiplicity. `stamps[cell]` packs a 12-bit call generation with the
+    /// 20-bit first layer that hit the cell in the current call, so no clearing is needed
+    /// (except once every 4095 calls) and a repeated cell (a hash collision, rare) finds its
+    /// first layer at once. Also prefetches each cell's weights for the output that follows.
     fn deduplicate(&mut self, active: &mut ActiveCells) {
-        active.distinct.clear();
-        active.multiplicity.clear();
-        for &c in &active.cells {
-            let pos = self.slot[c as usize] as usize;
-            if pos < active.distinct.len() && active.distinct[pos] == c {
-                active.multiplicity[pos] += 1;
+        self.generation += 1;
+        if self.generation >= 1 << GENERATION_BITS {
+            self.stamps.fill(0);
+            self.generation = 1;
+        }
+        let generation = self.generation;
+        let tag = generation << LAYER_BITS;
+        let stamps = &mut self.stamps[..];
+        let multiplicity = &mut active.multiplicity[..];
+        multiplicity.fill(1);
+        let k = self.outputs;
+        for (l, &c) in active.cells.iter().enumerate() {
+            kernels::prefetch(&self.weights, c as usize * k, k);
+            let s = stamps[c as usize];
+            if s >> LAYER_BITS == generation {
+                multiplicity[(s & LAYER_MASK) as usize] += 1;
+                multiplicity[l] = 0;
             } else {
-                self.slot[c as usize] = active.distinct.len() as u32;
-                active.distinct.push(c);
-                active.multiplicity.push(1);
+                stamps[c as usize] = tag | l as u32;
             }
         }
         active.deduplicated = true;
@@ -443,26 +466,7 @@ impl Cmac {
                 ),
             ));
         }
-        let (w, cells, c) = (&self.weights[..], &active.cells[..], self.basis);
-        match self.outputs {
-            1 => sum_fixed::<1>(w, cells, c, out),
-            2 => sum_fixed::<2>(w, cells, c, out),
-            3 => sum_fixed::<3>(w, cells, c, out),
-            4 => sum_fixed::<4>(w, cells, c, out),
-            6 => sum_fixed::<6>(w, cells, c, out),
-            k => {
-                out.fill(0.0);
-                for &cell in cells {
-                    let row = &w[cell as usize * k..cell as usize * k + k];
-                    for (o, v) in out.iter_mut().zip(row) {
-                        *o += v;
-                    }
-                }
-                for o in out.iter_mut() {
-                    *o *= c;
-                }
-            }
-        }
+        rows::sum_rows(&self.weights, self.outputs, &active.cells, self.basis, out);
         Ok(())
     }
 
@@ -573,89 +577,23 @@ impl Cmac {
         learn: &[bool],
     ) -> Result<()> {
         self.check_update(active, zeta, gamma, nu, learn)?;
-        let (w, c) = (&mut self.weights[..], self.basis);
-        let (cells, mult) = (&active.distinct[..], &active.multiplicity[..]);
-        match self.outputs {
-            1 => delta_fixed::<1>(w, cells, mult, c, zeta, gamma, nu, learn),
-            2 => delta_fixed::<2>(w, cells, mult, c, zeta, gamma, nu, learn),
-            3 => delta_fixed::<3>(w, cells, mult, c, zeta, gamma, nu, learn),
-            4 => delta_fixed::<4>(w, cells, mult, c, zeta, gamma, nu, learn),
-            6 => delta_fixed::<6>(w, cells, mult, c, zeta, gamma, nu, learn),
-            k => {
-                for (&cell, &p) in cells.iter().zip(mult) {
-                    let phi = f64::from(p) * c;
-                    let row = &mut w[cell as usize * k..cell as usize * k + k];
-                    for ((wj, &z), &on) in row.iter_mut().zip(zeta).zip(learn) {
-                        if on {
-                            *wj += gamma * (phi * z - nu * *wj);
-                        }
-                    }
-                }
-            }
-        }
+        rows::delta_rows(
+            &mut self.weights,
+            self.outputs,
+            &active.cells,
+            &active.multiplicity,
+            self.basis,
+            zeta,
+            gamma,
+            nu,
+            learn,
+        );
         Ok(())
     }
 
     /// Mutable weights for the update laws of [`crate::learn`].
     pub(crate) fn weights_mut(&mut self) -> &mut [f64] {
         &mut self.weights
-    }
-}
-
-/// `keys[l] += R` for every layer whose offset residue reaches `threshold`.
-#[inline(always)]
-fn add_carries(keys: &mut [u64], residues: &[u32], threshold: u32, r: u64) {
-    for (k, &res) in keys.iter_mut().zip(residues) {
-        *k = k.wrapping_add(r & u64::from(res >= threshold).wrapping_neg());
-    }
-}
-
-#[inline(always)]
-fn sum_fixed<const K: usize>(w: &[f64], cells: &[u32], c: f64, out: &mut [f64]) {
-    let mut acc = [0.0; K];
-    for &cell in cells {
-        if let Some(row) = w
-            .get(cell as usize * K..)
-            .and_then(|s| s.first_chunk::<K>())
-        {
-            for j in 0..K {
-                acc[j] += row[j];
-            }
-        }
-    }
-    for (o, a) in out.iter_mut().zip(acc) {
-        *o = c * a;
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn delta_fixed<const K: usize>(
-    w: &mut [f64],
-    cells: &[u32],
-    mult: &[u32],
-    c: f64,
-    zeta: &[f64],
-    gamma: f64,
-    nu: f64,
-    learn: &[bool],
-) {
-    let mut g = [0.0; K];
-    let mut cz = [0.0; K];
-    for j in 0..K {
-        g[j] = if learn[j] { gamma } else { 0.0 };
-        cz[j] = c * zeta[j];
-    }
-    for (&cell, &p) in cells.iter().zip(mult) {
-        let p = f64::from(p);
-        if let Some(row) = w
-            .get_mut(cell as usize * K..)
-            .and_then(|s| s.first_chunk_mut::<K>())
-        {
-            for j in 0..K {
-                row[j] += g[j] * (p * cz[j] - nu * row[j]);
-            }
-        }
     }
 }
 
@@ -1018,8 +956,8 @@ mod tests {
         }
         c.delta_update(&a, &[1.0; 5], 1.0, 0.0, &[true, false, true, false, true])
             .unwrap();
-        let k = a.distinct()[0] as usize;
-        let p = f64::from(a.multiplicity()[0]);
+        let (k, p) = a.distinct().next().unwrap();
+        let (k, p) = (k as usize, f64::from(p));
         assert_relative_eq!(
             c.weights()[k * 5],
             w[k * 5] + p * c.basis_value(),

@@ -1,0 +1,198 @@
+//! Row kernels over the active cells' weight rows (cell-major: row `cell` holds its `k`
+//! outputs): the network output and the delta rule. Specialised at compile time for the
+//! common output counts (1, 2, 3, 4, 6), with a generic fallback.
+
+/// `out_j = c sum_l w[cells_l, j]` (eq. (36)'s `phi^T w`: a cell hit by two layers counts
+/// twice). Summation order, fixed so every call gives the same bits: four partial sums over
+/// the layers `l = 0, 1, 2, 3 (mod 4)`, combined as `(s0 + s1) + (s2 + s3)`, then times `c`
+/// (the generic fallback sums in layer order).
+pub(super) fn sum_rows(w: &[f64], k: usize, cells: &[u32], c: f64, out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor supports AVX2 (checked on the line above).
+        return unsafe { sum_rows_avx2(w, k, cells, c, out) };
+    }
+    sum_rows_body(w, k, cells, c, out)
+}
+
+/// [`sum_rows_body`] compiled for AVX2 (no FMA: every lane rounds as the portable code does).
+///
+/// # Safety
+/// The processor must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sum_rows_avx2(w: &[f64], k: usize, cells: &[u32], c: f64, out: &mut [f64]) {
+    sum_rows_body(w, k, cells, c, out)
+}
+
+#[inline(always)]
+fn sum_rows_body(w: &[f64], k: usize, cells: &[u32], c: f64, out: &mut [f64]) {
+    match k {
+        1 => sum_fixed::<1>(w, cells, c, out),
+        2 => sum_fixed::<2>(w, cells, c, out),
+        3 => sum_fixed::<3>(w, cells, c, out),
+        4 => sum_fixed::<4>(w, cells, c, out),
+        6 => sum_fixed::<6>(w, cells, c, out),
+        _ => {
+            out.fill(0.0);
+            for &cell in cells {
+                let at = cell as usize * k;
+                for (o, v) in out.iter_mut().zip(&w[at..at + k]) {
+                    *o += v;
+                }
+            }
+            for o in out.iter_mut() {
+                *o *= c;
+            }
+        }
+    }
+}
+
+/// `acc += w[cell]` (row `cell` of `K` outputs; cells are in range by construction).
+#[inline(always)]
+fn add_row<const K: usize>(acc: &mut [f64; K], w: &[f64], cell: u32) {
+    if let Some(row) = w
+        .get(cell as usize * K..)
+        .and_then(|r| r.first_chunk::<K>())
+    {
+        for j in 0..K {
+            acc[j] += row[j];
+        }
+    }
+}
+
+#[inline(always)]
+fn sum_fixed<const K: usize>(w: &[f64], cells: &[u32], c: f64, out: &mut [f64]) {
+    let mut acc = [[0.0f64; K]; 4];
+    let quads = cells.chunks_exact(4);
+    let rest = quads.remainder();
+    for quad in quads {
+        for (a, &cell) in acc.iter_mut().zip(quad) {
+            add_row::<K>(a, w, cell);
+        }
+    }
+    for (a, &cell) in acc.iter_mut().zip(rest) {
+        add_row::<K>(a, w, cell);
+    }
+    for (j, o) in out.iter_mut().enumerate().take(K) {
+        *o = c * ((acc[0][j] + acc[1][j]) + (acc[2][j] + acc[3][j]));
+    }
+}
+
+/// Delta rule, eq. (36), on the distinct active cells: for every layer with multiplicity
+/// `p > 0` (its cell's first layer) and every learning output `j`,
+/// `w <- w + gamma (p c zeta_j - nu w)`, evaluated as `(1 - gamma nu) w + p (gamma c zeta_j)`;
+/// the other outputs keep their weights exactly.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn delta_rows(
+    w: &mut [f64],
+    k: usize,
+    cells: &[u32],
+    mult: &[u32],
+    c: f64,
+    zeta: &[f64],
+    gamma: f64,
+    nu: f64,
+    learn: &[bool],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor supports AVX2 (checked on the line above).
+        return unsafe { delta_rows_avx2(w, k, cells, mult, c, zeta, gamma, nu, learn) };
+    }
+    delta_rows_body(w, k, cells, mult, c, zeta, gamma, nu, learn)
+}
+
+/// [`delta_rows_body`] compiled for AVX2 (no FMA: every lane rounds as the portable code does).
+///
+/// # Safety
+/// The processor must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn delta_rows_avx2(
+    w: &mut [f64],
+    k: usize,
+    cells: &[u32],
+    mult: &[u32],
+    c: f64,
+    zeta: &[f64],
+    gamma: f64,
+    nu: f64,
+    learn: &[bool],
+) {
+    delta_rows_body(w, k, cells, mult, c, zeta, gamma, nu, learn)
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn delta_rows_body(
+    w: &mut [f64],
+    k: usize,
+    cells: &[u32],
+    mult: &[u32],
+    c: f64,
+    zeta: &[f64],
+    gamma: f64,
+    nu: f64,
+    learn: &[bool],
+) {
+    let keep = 1.0 - gamma * nu;
+    let gc = gamma * c;
+    match k {
+        1 => delta_fixed::<1>(w, cells, mult, keep, gc, zeta, learn),
+        2 => delta_fixed::<2>(w, cells, mult, keep, gc, zeta, learn),
+        3 => delta_fixed::<3>(w, cells, mult, keep, gc, zeta, learn),
+        4 => delta_fixed::<4>(w, cells, mult, keep, gc, zeta, learn),
+        6 => delta_fixed::<6>(w, cells, mult, keep, gc, zeta, learn),
+        _ => {
+            for (&cell, &p) in cells.iter().zip(mult) {
+                if p == 0 {
+                    continue;
+                }
+                let p = f64::from(p);
+                let at = cell as usize * k;
+                for ((wj, &z), &on) in w[at..at + k].iter_mut().zip(zeta).zip(learn) {
+                    if on {
+                        *wj = keep * *wj + p * (gc * z);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn delta_fixed<const K: usize>(
+    w: &mut [f64],
+    cells: &[u32],
+    mult: &[u32],
+    keep: f64,
+    gc: f64,
+    zeta: &[f64],
+    learn: &[bool],
+) {
+    // Non-learning outputs: w <- 1 w + p 0 = w, exactly.
+    let mut a = [1.0; K];
+    let mut b = [0.0; K];
+    for j in 0..K {
+        if learn[j] {
+            a[j] = keep;
+            b[j] = gc * zeta[j];
+        }
+    }
+    for (&cell, &p) in cells.iter().zip(mult) {
+        if p == 0 {
+            continue;
+        }
+        let p = f64::from(p);
+        if let Some(row) = w
+            .get_mut(cell as usize * K..)
+            .and_then(|r| r.first_chunk_mut::<K>())
+        {
+            for j in 0..K {
+                row[j] = a[j] * row[j] + p * b[j];
+            }
+        }
+    }
+}
