@@ -114,8 +114,11 @@ impl UpdateRule {
 /// One stored integrand sample: its distinct active cells and `f` on them (cell-major).
 #[derive(Debug, Clone)]
 struct Sample {
+    /// Room for one cell per layer; the first `len` are this sample's distinct cells.
     cells: Vec<u32>,
+    /// Room for `layers x outputs` values; the first `len x outputs` are `f` on the cells.
     f: Vec<f64>,
+    len: usize,
 }
 
 /// Applies a weight-update rule to a [`Cmac`], keeping the integrand's past samples.
@@ -130,6 +133,8 @@ pub struct Learner {
     head: usize,
     /// Number of stored samples (at most the ring's length).
     count: usize,
+    /// Scratch: the step `h beta_j` of each output.
+    step: Vec<f64>,
 }
 
 impl Learner {
@@ -138,8 +143,9 @@ impl Learner {
         let (m, k) = (cmac.layers(), cmac.outputs());
         let ring = (0..rule.samples())
             .map(|_| Sample {
-                cells: Vec::with_capacity(m),
-                f: Vec::with_capacity(m * k),
+                cells: vec![0; m],
+                f: vec![0.0; m * k],
+                len: 0,
             })
             .collect();
         Learner {
@@ -150,6 +156,7 @@ impl Learner {
             ring,
             head: 0,
             count: 0,
+            step: vec![0.0; k],
         }
     }
 
@@ -211,18 +218,20 @@ impl Learner {
         {
             let w = cmac.weights();
             let s = &mut self.ring[slot];
-            s.cells.clear();
-            s.f.clear();
-            for (cell, p) in active.distinct() {
+            let mut n = 0;
+            for ((cell, p), (dst, fk)) in active
+                .distinct()
+                .zip(s.cells.iter_mut().zip(s.f.chunks_exact_mut(k)))
+            {
                 let phi = f64::from(p) * c;
                 let row = &w[cell as usize * k..cell as usize * k + k];
-                s.cells.push(cell);
-                s.f.extend(
-                    row.iter()
-                        .zip(zeta)
-                        .map(|(&wj, &z)| gamma * (phi * z - nu * wj)),
-                );
+                *dst = cell;
+                for ((fj, &wj), &z) in fk.iter_mut().zip(row).zip(zeta) {
+                    *fj = gamma * (phi * z - nu * wj);
+                }
+                n += 1;
             }
+            s.len = n;
         }
         self.head = slot;
         self.count = (self.count + 1).min(self.ring.len());
@@ -230,13 +239,15 @@ impl Learner {
         let w = cmac.weights_mut();
         for (back, &beta) in self.rule.coefficients(self.count).iter().enumerate() {
             let s = &self.ring[(self.head + n_ring - back) % n_ring];
-            let step = h * beta;
-            for (&cell, f) in s.cells.iter().zip(s.f.chunks_exact(k)) {
+            // Per output: h beta if it learns, else 0 (then w + 0 f = w exactly, f finite).
+            for (sj, &on) in self.step.iter_mut().zip(learn) {
+                *sj = if on { h * beta } else { 0.0 };
+            }
+            let step = &self.step[..];
+            for (&cell, f) in s.cells[..s.len].iter().zip(s.f.chunks_exact(k)) {
                 let row = &mut w[cell as usize * k..cell as usize * k + k];
-                for ((wj, &fj), &on) in row.iter_mut().zip(f).zip(learn) {
-                    if on {
-                        *wj += step * fj;
-                    }
+                for ((wj, &fj), &sj) in row.iter_mut().zip(f).zip(step) {
+                    *wj += sj * fj;
                 }
             }
         }
