@@ -125,12 +125,15 @@ fn check_count(name: &'static str, value: usize, max: usize) -> Result<()> {
     }
 }
 
+/// `len` zeros, or an error naming `name` if the memory cannot be had. The zeros come from
+/// the allocator's zeroed pages (nothing is written), so a large memory costs nothing until used.
 fn zeroed<T: Clone + Default>(name: &'static str, len: usize) -> Result<Vec<T>> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(len)
+    let mut probe: Vec<T> = Vec::new();
+    probe
+        .try_reserve_exact(len)
         .map_err(|_| Error::invalid(name, format!("too large: cannot allocate {len} entries")))?;
-    v.resize(len, T::default());
-    Ok(v)
+    drop(probe);
+    Ok(vec![T::default(); len])
 }
 
 impl Cmac {
@@ -278,9 +281,13 @@ impl Cmac {
     pub fn displacement(&self) -> &[u64] {
         &self.displacement
     }
-    /// The offset `o_{l,i} = ((l d_i) mod m) / m` of layer `l` along input `i`, in cell widths.
-    pub fn offset(&self, layer: usize, input: usize) -> f64 {
-        f64::from(self.residues[input * self.layers + layer]) * self.inv_layers
+    /// The offset `o_{l,i} = ((l d_i) mod m) / m` of layer `l` along input `i`, in cell widths
+    /// (`None` outside `0..layers` x `0..inputs`).
+    pub fn offset(&self, layer: usize, input: usize) -> Option<f64> {
+        if layer >= self.layers || input >= self.inputs() {
+            return None;
+        }
+        Some(f64::from(self.residues[input * self.layers + layer]) * self.inv_layers)
     }
     /// The binary basis value `c = norm / sqrt(m)`.
     pub fn basis_value(&self) -> f64 {
@@ -639,7 +646,7 @@ mod tests {
                 let a: Vec<u64> = (0..c.inputs())
                     .map(|i| {
                         let s = ((x[i] - c.lower[i]) / (c.upper[i] - c.lower[i])).clamp(0.0, 1.0);
-                        (c.quantization as f64 * s + c.offset(l, i)).floor() as u64
+                        (c.quantization as f64 * s + c.offset(l, i).unwrap()).floor() as u64
                     })
                     .collect();
                 let key = hash::coordinate_key(&c.multipliers, &a);

@@ -352,7 +352,7 @@ impl PyCmac {
         let (m, n) = (self.inner.layers(), self.inner.inputs());
         let o: Vec<f64> = (0..m)
             .flat_map(|l| (0..n).map(move |i| (l, i)))
-            .map(|(l, i)| self.inner.offset(l, i))
+            .filter_map(|(l, i)| self.inner.offset(l, i))
             .collect();
         PyArray1::from_vec(py, o).reshape([m, n])
     }
