@@ -7,8 +7,11 @@ control", with a thin Python layer for experiments.
 
 from neuroadaptive import paper
 from neuroadaptive._core import (
+    UPDATE_RULES,
+    Cmac,
     Encoder,
     FlexibleJointArm,
+    Learner,
     MultirateController,
     RigidArm,
     Simulation,
@@ -19,9 +22,12 @@ from neuroadaptive._core import (
 from neuroadaptive.experiment import ExperimentConfig, Result, run, run_many
 
 __all__ = [
+    "UPDATE_RULES",
+    "Cmac",
     "Encoder",
     "ExperimentConfig",
     "FlexibleJointArm",
+    "Learner",
     "MultirateController",
     "Result",
     "RigidArm",

@@ -24,8 +24,7 @@ import numpy as np
 from neuroadaptive import _core
 
 #: Names of the weight-update rules: eq. (36), and eq. (12) integrated over the period.
-UPDATE_RULES = ("delta", "rectangle", "trapezoid", "adams_bashforth_2", "adams_bashforth_3",
-                "simpson")
+UPDATE_RULES = tuple(_core.UPDATE_RULES)
 #: Fast feedback laws.
 CONTROLLERS = ("backstepping", "pid")
 #: Plants.
