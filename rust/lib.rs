@@ -11,6 +11,7 @@ pub mod learn;
 pub mod plant;
 pub mod sensors;
 pub mod sim;
+pub mod stability;
 pub mod trajectory;
 
 #[cfg(feature = "python")]
