@@ -5,7 +5,7 @@ reproducing Richert, Masaud and Macnab, "Discrete-time weight updates in neural-
 control", with a thin Python layer for experiments.
 """
 
-from neuroadaptive import paper
+from neuroadaptive import paper, stability
 from neuroadaptive._core import (
     Encoder,
     FlexibleJointArm,
@@ -32,4 +32,5 @@ __all__ = [
     "run",
     "run_many",
     "saturate",
+    "stability",
 ]

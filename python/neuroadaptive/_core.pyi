@@ -164,3 +164,54 @@ class Encoder:
 def saturate(u: npt.ArrayLike, u_max: float = ...) -> float | npt.NDArray[np.float64]: ...
 
 # --- control and simulation (rust/py/control.rs, rust/py/sim.rs) ---
+
+# --- stability (rust/py/stability.rs) ---
+
+from typing import Any  # noqa: E402
+
+_Gains = float | list[float] | None
+
+def stability_discretize(
+    arm: FlexibleJointArm,
+    frequency_hz: float,
+    theta2: float = 0.0,
+    case: str = "identical",
+    gains: _Gains = None,
+) -> dict[str, Any]: ...
+def stability_discretize_global_inertia(
+    cal_m: npt.NDArray[np.float64], frequency_hz: float, gains: _Gains = None
+) -> dict[str, Any]: ...
+def stability_lyapunov(
+    arm: FlexibleJointArm,
+    frequency_hz: float,
+    theta2: float = 0.0,
+    case: str = "identical",
+    gains: _Gains = None,
+    gamma: float = 0.2,
+    nu: float = 2.0,
+    phi_norm: float = 0.1,
+) -> dict[str, Any]: ...
+def stability_extremes(
+    arm: FlexibleJointArm,
+    frequency_hz: float,
+    theta2: list[float] | None = None,
+    points: int = ...,
+    case: str = "identical",
+    gains: _Gains = None,
+    gamma: float = 0.2,
+    nu: float = 2.0,
+    phi_norm: float = 0.1,
+) -> dict[str, float]: ...
+def stability_ultimate_bounds(
+    arm: FlexibleJointArm,
+    frequency_hz: float,
+    w_norm: float = 1.0,
+    d_max: float = 0.0,
+    theta2: list[float] | None = None,
+    points: int = ...,
+    case: str = "identical",
+    gains: _Gains = None,
+    gamma: float = 0.2,
+    nu: float = 2.0,
+    phi_norm: float = 0.1,
+) -> dict[str, Any] | None: ...

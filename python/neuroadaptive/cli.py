@@ -70,6 +70,28 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _number(text: str) -> int | float:
+    """A number as typed: `25` stays an int, `0.5` a float (so JSON echoes it unchanged)."""
+    value = float(text)
+    if value.is_integer() and "." not in text and "e" not in text.lower():
+        return int(value)
+    return value
+
+
+def _table3(args: argparse.Namespace) -> int:
+    """Table 3 (lambda_min(L), eq. 41) beside the paper's values, or as JSON."""
+    from neuroadaptive import stability
+
+    res = stability.table3(args.payloads, args.frequencies, gamma=args.gamma, nu=args.nu,
+                           phi_norm=args.phi_norm, theta2=args.theta2, points=args.points,
+                           case=args.case, payload_inertia=args.payload_inertia)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(stability.format_table3(res))
+    return 0
+
+
 def _parse_set(text: str) -> tuple[str, object]:
     """`field=value` with value parsed as JSON when it can be (numbers, lists, booleans)."""
     if "=" not in text:
@@ -107,6 +129,22 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", action="store_true", help="print the result as JSON")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_run)
+    t = sub.add_parser("table3", help="Table 3: lambda_min(L) (eq. 41) beside the paper's values")
+    t.add_argument("--json", action="store_true", help="print the table as JSON")
+    t.add_argument("--payloads", type=_number, nargs="+", default=[0, 0.5, 1], metavar="KG")
+    t.add_argument("--frequencies", type=_number, nargs="+", default=[25, 50, 100, 200],
+                   metavar="HZ")
+    t.add_argument("--case", choices=("identical", "differing"), default="identical",
+                   help="section 3.4.1 (identical stiffness) or 3.4.2 (differing)")
+    t.add_argument("--payload-inertia", type=float, default=0.0, metavar="KGM2",
+                   help="payload inertia about its centre (default 0: a point mass)")
+    t.add_argument("--gamma", type=float, default=0.2)
+    t.add_argument("--nu", type=float, default=2.0)
+    t.add_argument("--phi-norm", type=float, default=0.1)
+    t.add_argument("--theta2", type=float, default=0.0, help="rad (the paper: 0)")
+    t.add_argument("--points", type=int, default=181,
+                   help="theta2 grid points in [0, pi] for the infimum of eq. (42)")
+    t.set_defaults(func=_table3)
     return p
 
 

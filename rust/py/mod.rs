@@ -8,6 +8,7 @@ mod config;
 mod errors;
 mod plant;
 mod sim;
+mod stability;
 
 /// The compiled extension `neuroadaptive._core`.
 #[pymodule]
@@ -16,5 +17,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     cmac::register(m)?;
     plant::register(m)?;
     sim::register(m)?;
+    stability::register(m)?;
     Ok(())
 }
