@@ -6,7 +6,25 @@ from typing import final
 import numpy as np
 import numpy.typing as npt
 
-__all__: list[str]
+# The extension exports every class and function it registers (pyo3 fills __all__).
+__all__ = [
+    "__version__",
+    "Cmac",
+    "Learner",
+    "UPDATE_RULES",
+    "FlexibleJointArm",
+    "RigidArm",
+    "VelocityFilter",
+    "Encoder",
+    "saturate",
+    "Simulation",
+    "MultirateController",
+    "stability_discretize",
+    "stability_discretize_global_inertia",
+    "stability_lyapunov",
+    "stability_extremes",
+    "stability_ultimate_bounds",
+]
 __version__: str
 
 # --- cmac (rust/py/cmac.rs) ---
@@ -300,7 +318,6 @@ class MultirateController:
     def reset(self) -> None: ...
 
 
-# --- control and simulation (rust/py/control.rs, rust/py/sim.rs) ---
 
 # --- stability (rust/py/stability.rs) ---
 
