@@ -92,6 +92,16 @@ def _table3(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    """Every analysis and experiment of the paper, and the report."""
+    from neuroadaptive import report
+
+    experiments = [int(e) for e in args.experiments.split(",")] if args.experiments else None
+    report.reproduce(args.out, trials=args.trials, experiments=experiments,
+                     progress=not args.quiet)
+    return 0
+
+
 def _parse_set(text: str) -> tuple[str, object]:
     """`field=value` with value parsed as JSON when it can be (numbers, lists, booleans)."""
     if "=" not in text:
@@ -129,6 +139,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", action="store_true", help="print the result as JSON")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_run)
+    rp = sub.add_parser("reproduce", help="run every analysis and experiment of the paper and "
+                        "write DIR/report.md, DIR/results.json and figures")
+    rp.add_argument("--out", required=True, metavar="DIR")
+    rp.add_argument("--trials", type=int, default=150, help="trials per network experiment")
+    rp.add_argument("--experiments", default="", help="Table 5 rows, e.g. 2,4 (default: all)")
+    rp.add_argument("--quiet", action="store_true")
+    rp.set_defaults(func=_reproduce)
     t = sub.add_parser("table3", help="Table 3: lambda_min(L) (eq. 41) beside the paper's values")
     t.add_argument("--json", action="store_true", help="print the table as JSON")
     t.add_argument("--payloads", type=_number, nargs="+", default=[0, 0.5, 1], metavar="KG")

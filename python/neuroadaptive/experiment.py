@@ -306,6 +306,22 @@ class Result:
             os.replace(tmp, path.with_name(path.name + ".npz"))
 
     @classmethod
+    def from_summary(cls, data: dict[str, Any],
+                     traces: dict[str, np.ndarray] | None = None) -> Result:
+        """The inverse of `summary` (traces are kept separately)."""
+        try:
+            cfg = ExperimentConfig.from_dict(data["config"])
+            arrays = {k: np.asarray(data[k], dtype=float) for k in METRICS}
+            at = data.get("diverged_at")
+            return cls(config=cfg, diverged=bool(data["diverged"]),
+                       diverged_at=(float(at[0]), int(at[1])) if at else None,
+                       divergence_reason=data.get("divergence_reason", ""), traces=traces,
+                       trials_requested=int(data.get("trials_requested", 0)),
+                       layers=int(data.get("layers", 0)), **arrays)
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"not a neuroadaptive result: missing or bad field {e}") from None
+
+    @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Result:
         """Reads what `save` wrote (traces too when the .npz exists)."""
         path = Path(path)
@@ -313,16 +329,8 @@ class Result:
             data = json.loads(path.read_text())
         except json.JSONDecodeError as e:
             raise ValueError(f"{path}: not a neuroadaptive result file ({e})") from None
-        cfg = ExperimentConfig.from_dict(data["config"])
-        arrays = {k: np.asarray(data[k], dtype=float) for k in METRICS}
         npz = path.with_name(path.name + ".npz")
-        traces = dict(np.load(npz)) if npz.exists() else None
-        at = data.get("diverged_at")
-        return cls(config=cfg, diverged=bool(data["diverged"]),
-                   diverged_at=(float(at[0]), int(at[1])) if at else None,
-                   divergence_reason=data.get("divergence_reason", ""), traces=traces,
-                   trials_requested=int(data.get("trials_requested", 0)),
-                   layers=int(data.get("layers", 0)), **arrays)
+        return cls.from_summary(data, dict(np.load(npz)) if npz.exists() else None)
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -355,6 +363,23 @@ class _Progress:
     def close(self) -> None:
         if self.enabled:
             sys.stderr.write("\n")
+
+
+def trials_to_converge(rms: Sequence[float] | np.ndarray, tol: float = 0.05) -> int | None:
+    """The first trial (1-based) after which the RMS stays within 5 % (`tol`) of its final
+    value (the mean of the last 10 % of trials); None for fewer than 10 trials.
+
+    A run whose error never settles converges only at its last trials, so the count is also
+    a measure of how long the learning kept changing the error.
+    """
+    r = np.asarray(rms, dtype=float)
+    if r.size < 10 or not np.all(np.isfinite(r)):
+        return None
+    final = float(np.mean(r[-max(1, r.size // 10):]))
+    outside = np.flatnonzero(np.abs(r - final) > tol * final)
+    if not outside.size:
+        return 1
+    return None if outside[-1] == r.size - 1 else int(outside[-1] + 2)
 
 
 def run(cfg: ExperimentConfig, trials: int = 150, *, progress: bool = False,
@@ -403,13 +428,15 @@ def run(cfg: ExperimentConfig, trials: int = 150, *, progress: bool = False,
 
 
 def run_many(cfgs: Sequence[ExperimentConfig], trials: int = 150, *, threads: int | None = None,
-             progress: bool = False) -> list[Result]:
+             progress: bool = False, traces: bool | Sequence[int] = False,
+             trace_every: int = 20) -> list[Result]:
     """Runs independent experiments in parallel threads (the core releases the GIL), in order.
     The results are bit-identical to running each alone."""
     cfgs = list(cfgs)
     threads = threads or os.cpu_count() or 1
     with ThreadPoolExecutor(max_workers=max(1, min(threads, len(cfgs) or 1))) as pool:
-        futures = [pool.submit(run, c, trials, progress=False) for c in cfgs]
+        futures = [pool.submit(run, c, trials, progress=False, traces=traces,
+                               trace_every=trace_every) for c in cfgs]
         results = []
         for i, f in enumerate(futures):
             results.append(f.result())

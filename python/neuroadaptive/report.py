@@ -1,0 +1,428 @@
+"""`neuroadaptive reproduce`: every analysis and experiment of the paper, side by side with ours.
+
+Writes `DIR/report.md`, `DIR/results.json` and the figures `DIR/*.png`. The experiments run on
+the calibrated plant (`neuroadaptive.paper.CALIBRATED_PLANT`), each network experiment in two
+variants: `as_stated` (section 4.4's constants exactly) and `learning` (the smallest changes
+that let the network learn, `LEARNING_CHANGES`, each with its reason). Results fall where they
+fall; the report says which of the paper's claims the simulation reproduces and which not.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from neuroadaptive import _tables, paper, plots, stability
+from neuroadaptive.experiment import ExperimentConfig, Result, run_many, trials_to_converge
+
+#: The variants of every network experiment.
+VARIANTS = ("as_stated", "learning")
+
+
+@dataclass(frozen=True)
+class Change:
+    """One named departure from the paper's stated constants."""
+
+    field: str
+    value: Any
+    reason: str
+
+
+def learning_changes(cfg: ExperimentConfig) -> tuple[Change, ...]:
+    """The `learning` variant's changes for `cfg`, each justified in one sentence."""
+    nu = 0.1 * cfg.norm**2
+    changes = [
+        Change("nu", nu, f"nu = 2 makes a settled weight w* = c zeta / nu, so the network adds "
+               f"only ||phi||^2 / nu = {cfg.norm**2 / cfg.nu:g} times zeta (NOTES 3); "
+               f"nu = ||phi||^2 / 10 = {nu:g} lets it learn a feedforward term while still "
+               f"leaking."),
+        Change("learn", (False, False, False, False, True, True),
+               "only the torque output u_k learns: mu_1k and mu_2k jump at every network "
+               "sample, so z2 and z3 jump with them and the terms to learn contain their "
+               "derivatives, which drives drift and bursting (NOTES 4)."),
+    ]
+    if cfg.update != "delta":
+        h = 1.0 / cfg.frequency_hz
+        changes.append(Change(
+            "gamma", cfg.gamma / h,
+            f"eq. (12) integrated over h = {h:g} s moves a weight by h gamma (...) per update "
+            f"while eq. (36) moves it by gamma (...); gamma / h gives both rules the same step "
+            f"per update, so the comparison isolates the quadrature (NOTES 'integrated "
+            f"update')."))
+    return tuple(changes)
+
+
+def variant(cfg: ExperimentConfig, name: str) -> tuple[ExperimentConfig, tuple[Change, ...]]:
+    """`cfg` in variant `name` and the changes applied."""
+    if name == "as_stated":
+        return cfg.replace(name=f"{cfg.name} (as stated)"), ()
+    if name == "learning":
+        ch = learning_changes(cfg)
+        return cfg.replace(name=f"{cfg.name} (learning)",
+                           **{c.field: c.value for c in ch}), ch
+    raise ValueError(f"variant: must be one of {', '.join(VARIANTS)}, got {name!r}")
+
+
+@dataclass
+class Run:
+    """One experiment run of the report."""
+
+    key: str
+    experiment: int | None
+    variant: str
+    config: ExperimentConfig
+    changes: tuple[Change, ...]
+    result: Result | None = None
+
+
+def _check_out(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise OSError(f"cannot write to the output folder {out}: {e.strerror or e}") from None
+
+
+def _parse_experiments(experiments: Sequence[int] | None) -> list[int]:
+    known = [row["id"] for row in _tables.TABLE5]
+    chosen = list(experiments) if experiments else known
+    bad = [e for e in chosen if e not in known]
+    if bad:
+        raise ValueError(f"experiments: unknown experiment {bad[0]!r}; the paper's Table 5 has "
+                         f"{', '.join(map(str, known))}")
+    return chosen
+
+
+def plan(trials: int, experiments: Sequence[int] | None = None,
+         plant: dict[str, Any] | None = None) -> list[Run]:
+    """The network runs of the report: Table 5's experiments in both variants, and 25 Hz."""
+    plant = dict(paper.CALIBRATED_PLANT if plant is None else plant)
+    runs = []
+    for n in _parse_experiments(experiments):
+        for v in VARIANTS:
+            cfg, ch = variant(paper.experiment(n, **plant), v)
+            runs.append(Run(f"exp{n}-{v}", n, v, cfg, ch))
+    # Section 4.5: "at 25 Hz both methods fail". Layers: the paper doubles m when it halves the
+    # rate, so 25 Hz gets twice the 50 Hz sizes (Table 5 rows 3, 4).
+    for update, layers in (("delta", 800), (paper.INTEGRATED_RULE, 600)):
+        base = paper.experiment(4, **plant).replace(frequency_hz=25.0, update=update,
+                                                    layers=layers, name=f"25 Hz {update}")
+        for v in VARIANTS:
+            cfg, ch = variant(base, v)
+            runs.append(Run(f"25hz-{update}-{v}", None, v, cfg, ch))
+    return runs
+
+
+def _trace_trials(trials: int) -> list[int]:
+    return sorted({0, min(99, trials - 1), trials - 1})
+
+
+def _json(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _json(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_json(x) for x in v]
+    if isinstance(v, np.generic):
+        return _json(v.item())
+    return v
+
+
+def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
+              experiments: Sequence[int] | None = None, progress: bool = True,
+              threads: int | None = None) -> dict[str, Any]:
+    """Runs everything and writes the report into `out`. Returns the `results.json` dict."""
+    out = Path(out)
+    if not isinstance(trials, int) or trials < 1:
+        raise ValueError(f"trials: must be an int >= 1, got {trials!r}")
+    _check_out(out)
+    t0 = time.perf_counter()
+    log: Callable[[str], None] = (lambda s: print(s, flush=True)) if progress else (lambda s: None)
+    plant = dict(paper.CALIBRATED_PLANT)
+
+    log("Table 3: stability analysis (eqs. 24, 27, 41-42)")
+    table3 = stability.table3()
+
+    log("Fig. 3: linear baselines, three trials each")
+    names = paper.BASELINES
+    base_cfgs = [paper.baseline(n, **plant) for n in names]
+    base_res = run_many(base_cfgs, trials=3, threads=threads, traces=True, trace_every=10)
+    baselines = dict(zip(names, base_res, strict=True))
+
+    runs = plan(trials, experiments, plant)
+    log(f"Table 5: {len(runs)} network runs of {trials} trials")
+    results = run_many([r.config for r in runs], trials=trials, threads=threads,
+                       progress=progress, traces=_trace_trials(trials), trace_every=20)
+    for r, res in zip(runs, results, strict=True):
+        r.result = res
+
+    log("figures")
+    figures = _figures(out, baselines, runs, trials)
+    data = _results_json(table3, baselines, runs, plant, trials)
+    data["figures"] = [p.name for p in figures]
+    data["wall_time_s"] = time.perf_counter() - t0
+    (out / "results.json").write_text(json.dumps(_json(data), indent=1))
+    (out / "report.md").write_text(_markdown(data, runs, baselines, figures))
+    log(f"wrote {out / 'report.md'} in {data['wall_time_s']:.1f} s")
+    return data
+
+
+def _figures(out: Path, baselines: dict[str, Result], runs: list[Run], trials: int) -> list[Path]:
+    figs = [plots.linear_baselines(baselines, out / "fig3_linear_baselines.png"),
+            plots.deflection(baselines["backstepping"], out / "fig4_deflection.png")]
+    by_key = {r.key: r for r in runs}
+
+    def group(freq: float) -> list[tuple[str, Result]]:
+        return [(f"exp {r.experiment} {r.config.update} m={r.config.layers} ({r.variant})",
+                 r.result) for r in runs
+                if r.experiment and r.config.frequency_hz == freq and r.result is not None]
+
+    groups = [(f"{f:g} Hz", group(f)) for f in (100.0, 50.0) if group(f)]
+    if groups:
+        figs.append(plots.rms_per_trial(groups, out / "fig5_rms_per_trial.png"))
+        figs.append(plots.max_weight_per_trial(groups, out / "fig6_max_weight.png"))
+    rows = []
+    for row in _tables.TABLE5:
+        a, b = by_key.get(f"exp{row['id']}-as_stated"), by_key.get(f"exp{row['id']}-learning")
+        if a is None or b is None:
+            continue
+        rows.append({"label": f"exp {row['id']}\n{row['frequency_hz']:g} Hz {row['update']}",
+                     "paper": row["final_rms_deg"],
+                     "as_stated": _final(a.result), "learning": _final(b.result)})
+    if rows:
+        figs.append(plots.summary(rows, out / "fig7_summary.png"))
+    trial = min(99, trials - 1)
+    track = [(f"exp {r.experiment} ({r.variant})", r.result) for r in runs
+             if r.experiment in (3, 4) and r.result is not None]
+    if track:
+        figs.append(plots.tracking(track, out / "fig8_tracking.png", trial))
+    hz25 = [(r.config.name, r.result) for r in runs if r.experiment is None and r.result]
+    if hz25:
+        figs.append(plots.rms_per_trial([("25 Hz", hz25)], out / "fig_25hz.png"))
+    return figs
+
+
+def _final(res: Result | None) -> float | None:
+    if res is None or res.diverged or not res.rms_deg.size:
+        return None
+    return float(res.rms_deg[-1])
+
+
+def _run_entry(r: Run) -> dict[str, Any]:
+    res = r.result
+    assert res is not None
+    return {
+        "id": r.experiment, "key": r.key, "variant": r.variant,
+        "frequency_hz": r.config.frequency_hz, "update": r.config.update,
+        "layers": res.layers, "gamma": r.config.gamma, "nu": r.config.nu,
+        "learn": list(r.config.learn), "rms_deg": res.rms_deg.tolist(),
+        "max_weight": res.max_weight.tolist(), "saturation": res.saturation.tolist(),
+        "final_rms_deg": _final(res),
+        "trials_to_converge": None if res.diverged else trials_to_converge(res.rms_deg),
+        "diverged": res.diverged,
+        "diverged_at": list(res.diverged_at) if res.diverged_at else None,
+        "divergence_reason": res.divergence_reason,
+        "changes": [{"field": c.field, "value": c.value, "reason": c.reason}
+                    for c in r.changes],
+        "config": r.config.to_dict(),
+        "result": res.summary(),
+    }
+
+
+def _results_json(table3: dict[str, Any], baselines: dict[str, Result], runs: list[Run],
+                  plant: dict[str, Any], trials: int) -> dict[str, Any]:
+    return {
+        "baselines": {name: {"rms_deg": res.rms_deg.tolist(), "diverged": res.diverged,
+                             "diverged_at": list(res.diverged_at) if res.diverged_at else None,
+                             "config": res.config.to_dict()}
+                      for name, res in baselines.items()},
+        "experiments": [_run_entry(r) for r in runs if r.experiment is not None],
+        "hz25": [_run_entry(r) for r in runs if r.experiment is None],
+        "table3": table3,
+        "config": {"trials": trials, "plant": plant,
+                   "calibration": paper.CALIBRATION_NOTE,
+                   "rms_definition": "sqrt(mean over one trial's 2 kHz samples of e1^2 + e2^2)",
+                   "trials_to_converge": trials_to_converge.__doc__,
+                   "python": platform.python_version(), "machine": platform.machine()},
+        "paper": {"table5": list(_tables.TABLE5), "fig3": dict(_tables.FIG3)},
+    }
+
+
+def load(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Reads `results.json`; every experiment and 25 Hz entry gains its `Result` under
+    `"loaded"` (the result loader's round trip)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not a results.json ({e})") from None
+    for e in data.get("experiments", []) + data.get("hz25", []):
+        e["loaded"] = Result.from_summary(e["result"])
+    return data
+
+
+def _fmt(v: Any, spec: str = ".3g") -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        return format(v, spec)
+    return str(v)
+
+
+def _markdown(data: dict[str, Any], runs: list[Run], baselines: dict[str, Result],
+              figures: list[Path]) -> str:
+    t3 = data["table3"]
+    lines = ["# Reproduction of Richert, Masaud and Macnab", "",
+             "Generated by `neuroadaptive reproduce`. Every number below comes from this run; "
+             "the paper's values stand beside ours. Equation, table and figure numbers are the "
+             "paper's.", ""]
+    lines += ["## Table 3: lambda_min(L)", "",
+              "Case 1 (identical stiffness), theta2 = 0, gamma = 0.2, nu = 2, ||phi|| = 0.1, "
+              "Table 1's data with a point-mass payload. Ours / paper:", "",
+              "| payload (kg) | " + " | ".join(f"{f:g} Hz" for f in t3["frequencies_hz"]) + " |",
+              "|---" * (1 + len(t3["frequencies_hz"])) + "|"]
+    for p, ours, theirs in zip(t3["payloads_kg"], t3["lambda_min"], t3["paper"], strict=True):
+        cells = [f"{_fmt(o, '.3g')} / {_fmt(q, '.3g')}" for o, q in zip(ours, theirs, strict=True)]
+        lines.append(f"| {p:g} | " + " | ".join(cells) + " |")
+    lines += ["", "The no-payload row reproduces the paper. The payload rows do not with a "
+              "point-mass payload: the paper's payload carries more inertia (NOTES 1). We "
+              "report what the model gives and do not tune it to the table.", ""]
+    lines += _plant_section(data)
+    lines += ["## Fig. 3: linear baselines (three trials, 0.54 kg payload)", "",
+              "| controller | paper | ours: RMS per trial (deg) |", "|---|---|---|"]
+    paper_fig3 = {"backstepping": "5.0 deg", "pid_tuned": "8.2 deg",
+                  "pid_pretuned": "unstable"}
+    for name, res in baselines.items():
+        ours = ", ".join(f"{v:.2f}" for v in res.rms_deg) or "—"
+        if res.diverged and res.diverged_at:
+            ours += f" (diverged at {res.diverged_at[0]:.1f} s)"
+        lines.append(f"| {name} | {paper_fig3[name]} | {ours} |")
+    lines += ["", "## Table 5: the network experiments", "",
+              "RMS after convergence is the last trial's RMS; trials to converge: "
+              + (trials_to_converge.__doc__ or "").strip().splitlines()[0], "",
+              "| exp | rate | update | m | variant | final RMS ours (paper) | trials to converge "
+              "ours (paper) | diverged |", "|---|---|---|---|---|---|---|---|"]
+    table5 = {row["id"]: row for row in _tables.TABLE5}
+    for e in data["experiments"]:
+        row = table5[e["id"]]
+        lines.append(
+            f"| {e['id']} | {e['frequency_hz']:g} Hz | {e['update']} | {e['layers']} | "
+            f"{e['variant']} | {_fmt(e['final_rms_deg'])} ({row['final_rms_deg']}) | "
+            f"{_fmt(e['trials_to_converge'])} ({_fmt(row['trials_to_converge'])}) | "
+            f"{_at(e)} |")
+    lines += ["", "### 25 Hz", "", "| update | m | variant | final RMS | diverged |",
+              "|---|---|---|---|---|"]
+    for e in data["hz25"]:
+        lines.append(f"| {e['update']} | {e['layers']} | {e['variant']} | "
+                     f"{_fmt(e['final_rms_deg'])} | {_at(e)} |")
+    lines += ["", "## Configuration", "",
+              "Constants as the paper states them (section 4.4): Lambda = G_i = 1, gamma = 0.2, "
+              "nu = 2, ||phi|| <= 0.1, q = 10, 40,000 cells, 14 inputs (Table 4 ranges), "
+              "2 kHz feedback, encoders and the velocity filter (omega_f = 25 pi rad/s, "
+              "zeta = 0.707), +-1 N m saturation. The paper's 'numerical integration based "
+              f"on the 5th-order Simpson's rule' is the causal rule `{paper.INTEGRATED_RULE}` "
+              "(h/12 (5 f_k + 8 f_(k-1) - f_(k-2))). The `learning` variant changes:", "",
+              "| field | value | reason |", "|---|---|---|"]
+    seen: set[tuple[str, str]] = set()
+    for r in runs:
+        for c in r.changes:
+            key = (c.field, _fmt(c.value))
+            if key not in seen:
+                seen.add(key)
+                lines.append(f"| {c.field} | {_fmt(c.value)} | {c.reason} |")
+    lines += ["", "## Claims", ""] + [f"- {c}" for c in claims(data, baselines)]
+    lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
+    lines += ["", f"Wall time: {data['wall_time_s']:.1f} s. RMS: "
+              f"{data['config']['rms_definition']}.", ""]
+    return "\n".join(lines)
+
+
+def _at(e: dict[str, Any]) -> str:
+    if not e["diverged"]:
+        return "no"
+    t, trial = e["diverged_at"]
+    return f"yes, trial {trial + 1} (t = {t:.1f} s)"
+
+
+def _plant_section(data: dict[str, Any]) -> list[str]:
+    lines = ["## The plant and its calibration", "", paper.CALIBRATION_NOTE, "",
+             "| parameter | value |", "|---|---|"]
+    for k, v in data["config"]["plant"].items():
+        lines.append(f"| {k} | {_fmt(v)} |")
+    return lines + [""]
+
+
+def claims(data: dict[str, Any], baselines: dict[str, Result]) -> list[str]:
+    """Each of the paper's claims, and whether this run reproduces it, with the reason."""
+    out = []
+    t3 = data["table3"]
+    row0 = t3["lambda_min"][0]
+    ok = all(abs(o - q) <= 0.1 * abs(q) for o, q in zip(row0, t3["paper"][0], strict=True))
+    out.append(f"Table 3, no payload: {'reproduced' if ok else 'NOT reproduced'} "
+               f"({', '.join(f'{v:.3g}' for v in row0)}).")
+    signs = [[v > 0 for v in r] for r in t3["lambda_min"]]
+    paper_signs = [[v > 0 for v in r] for r in t3["paper"]]
+    out.append("Table 3, which rates are stable with a payload: "
+               + ("reproduced" if signs == paper_signs else
+                  "NOT reproduced with a point-mass payload (50 Hz comes out unstable)") + ".")
+    bs = baselines["backstepping"]
+    out.append(f"Backstepping without the network, 5.0 deg RMS: ours {_fmt(_first(bs))} deg "
+               "on the first trial (a calibration target: agreement here shows the fit, not "
+               "a prediction).")
+    pre = baselines["pid_pretuned"]
+    out.append("PID tuned without payload is unstable with it: "
+               + ("reproduced" if pre.diverged else "NOT reproduced (it stays stable)") + ".")
+    tuned = baselines["pid_tuned"]
+    out.append(f"PID tuned with payload, 8.2 deg: ours {_fmt(_first(tuned))} deg "
+               + ("(diverged)" if tuned.diverged else "") + ".")
+    exps = {(e["id"], e["variant"]): e for e in data["experiments"]}
+    for v in VARIANTS:
+        e1, e2, e3, e4 = (exps.get((n, v)) for n in (1, 2, 3, 4))
+        if not all((e1, e2, e3, e4)):
+            continue
+        f = {n: e["final_rms_deg"] for n, e in zip((1, 2, 3, 4), (e1, e2, e3, e4), strict=True)}
+        learned = [n for n, e in zip((1, 2, 3, 4), (e1, e2, e3, e4), strict=True)
+                   if e["rms_deg"] and e["final_rms_deg"] is not None
+                   and e["final_rms_deg"] < 0.8 * e["rms_deg"][0]]
+        out.append(f"[{v}] The network reduces the error (final RMS below 80 % of the first "
+                   f"trial's): experiments {learned or 'none'}.")
+        out.append(f"[{v}] Delta rule better than integration at 100 Hz (1.18 vs 1.36 deg): "
+                   + _compare(f[2], f[1]) + ".")
+        out.append(f"[{v}] Slowing to 50 Hz and doubling m improves the delta rule (0.871 vs "
+                   "1.18 deg): " + _compare(f[4], f[2]) + ".")
+        out.append(f"[{v}] Integration gets worse at 50 Hz (1.63 vs 1.36 deg): "
+                   + _compare(f[1], f[3]) + ".")
+        c1, c2 = e1["trials_to_converge"], e2["trials_to_converge"]
+        out.append(f"[{v}] At 100 Hz the delta rule converges in fewer trials (50 vs 120): "
+                   f"ours {_fmt(c2)} vs {_fmt(c1)}"
+                   + (" — reproduced" if c1 is not None and c2 is not None and c2 < c1 else
+                      " — NOT reproduced") + ".")
+    hz = data["hz25"]
+    if hz:
+        failed = [e for e in hz if e["diverged"] or (e["final_rms_deg"] or 0) > 5.0]
+        out.append(f"At 25 Hz both methods fail: {len(failed)} of {len(hz)} runs diverged or "
+                   "ended above 5 deg — " + ("reproduced" if len(failed) == len(hz) else
+                                            "NOT reproduced") + ".")
+    return out
+
+
+def _first(res: Result) -> float | None:
+    return float(res.rms_deg[0]) if res.rms_deg.size else None
+
+
+def _compare(better: float | None, worse: float | None) -> str:
+    if better is None or worse is None:
+        return "cannot compare (a run diverged)"
+    verdict = "reproduced" if better < worse else "NOT reproduced"
+    return f"ours {better:.3g} vs {worse:.3g} deg — {verdict}"

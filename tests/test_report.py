@@ -1,0 +1,78 @@
+"""`neuroadaptive reproduce`: a quick reproduction writes every section and figure."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from neuroadaptive import cli, report
+
+SECTIONS = ("## Table 3", "## The plant and its calibration", "## Fig. 3", "## Table 5",
+            "### 25 Hz", "## Configuration", "## Claims", "## Figures")
+FIGURES = ("fig3_linear_baselines.png", "fig4_deflection.png", "fig5_rms_per_trial.png",
+           "fig6_max_weight.png", "fig7_summary.png", "fig8_tracking.png", "fig_25hz.png")
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rep")
+    data = report.reproduce(out, trials=3, experiments=[2, 4], progress=False)
+    return out, data
+
+
+def test_quick_reproduction_writes_every_section_and_figure(quick) -> None:
+    out, data = quick
+    md = (out / "report.md").read_text()
+    for s in SECTIONS:
+        assert s in md, s
+    for f in FIGURES:
+        assert (out / f).stat().st_size > 5000, f
+        assert f"]({f})" in md
+    assert set(data["baselines"]) == {"backstepping", "pid_tuned", "pid_pretuned"}
+    assert {(e["id"], e["variant"]) for e in data["experiments"]} == {
+        (2, "as_stated"), (2, "learning"), (4, "as_stated"), (4, "learning")}
+    assert len(data["hz25"]) == 4
+
+
+def test_results_json_round_trips_through_the_loader(quick) -> None:
+    out, _ = quick
+    raw = json.loads((out / "results.json").read_text())
+    for key in ("baselines", "experiments", "table3", "config"):
+        assert key in raw
+    for e in raw["experiments"]:
+        for key in ("id", "variant", "frequency_hz", "update", "layers", "rms_deg",
+                    "final_rms_deg", "trials_to_converge", "diverged"):
+            assert key in e
+    loaded = report.load(out / "results.json")
+    for e in loaded["experiments"]:
+        res = e["loaded"]
+        assert np.array_equal(res.rms_deg, np.asarray(e["rms_deg"], dtype=float))
+        assert res.config.frequency_hz == e["frequency_hz"]
+        assert res.layers == e["layers"]
+        assert res.diverged == e["diverged"]
+    t3 = raw["table3"]
+    assert t3["frequencies_hz"] == [25, 50, 100, 200]
+    assert len(t3["lambda_min"]) == len(t3["payloads_kg"]) == 3
+
+
+def test_the_learning_variant_names_and_justifies_every_change() -> None:
+    runs = report.plan(3, experiments=[1])
+    learning = [r for r in runs if r.variant == "learning" and r.experiment == 1][0]
+    fields = {c.field for c in learning.changes}
+    assert fields == {"nu", "learn", "gamma"}
+    assert all(len(c.reason) > 40 for c in learning.changes)
+    assert learning.config.nu == pytest.approx(0.1 * learning.config.norm**2)
+    as_stated = [r for r in runs if r.variant == "as_stated" and r.experiment == 1][0]
+    assert (as_stated.config.gamma, as_stated.config.nu) == (0.2, 2.0)
+
+
+def test_bad_input_is_one_line_and_nonzero(tmp_path, capsys) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert cli.main(["reproduce", "--out", str(blocker / "sub"), "--trials", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("neuroadaptive: error:") and "\n" not in err
+    assert cli.main(["reproduce", "--out", str(tmp_path / "r"), "--experiments", "9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "experiment" in err and "\n" not in err
