@@ -405,11 +405,13 @@ def run(cfg: ExperimentConfig, trials: int = 150, *, progress: bool = False,
         if out is None:
             break
         metrics, trace = out
-        rows.append(metrics)
-        if trace is not None:
+        if trace is not None and trace["t"].size:
             trace["trial"] = np.full(trace["t"].shape, k)
             for name, arr in trace.items():
                 kept.setdefault(name, []).append(arr)
+        if metrics is None:  # diverged during this trial; its trace is kept up to there
+            break
+        rows.append(metrics)
         bar.update(k + 1, math.degrees(metrics["rms"]))
     bar.close()
     div = sim.diverged()

@@ -49,7 +49,7 @@ fn set_weights(cmac: Option<&mut Cmac>, w: PyReadonlyArray2<'_, f64>) -> PyResul
 }
 
 /// A trial's `(metrics, trace)` as Python dicts.
-type TrialOut<'py> = (Bound<'py, PyDict>, Option<Bound<'py, PyDict>>);
+type TrialOut<'py> = (Option<Bound<'py, PyDict>>, Option<Bound<'py, PyDict>>);
 
 fn metrics_dict<'py>(py: Python<'py>, m: &TrialMetrics) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -103,31 +103,32 @@ impl PySimulation {
         })
     }
 
-    /// Runs one trial. Returns `(metrics, trace)` (trace `None` unless `trace_every >= 1`, then
-    /// one row every `trace_every` fast steps), or `None` once the run has diverged.
+    /// Runs one trial. Returns `(metrics, trace)`: `metrics` is `None` when the run diverged
+    /// during this trial, `trace` is `None` unless `trace_every >= 1` (then one row every
+    /// `trace_every` fast steps, up to the divergence if any). Returns `None` once the run has
+    /// diverged in an earlier trial.
     #[pyo3(signature = (trace_every=0))]
     fn run_trial<'py>(
         &mut self,
         py: Python<'py>,
         trace_every: usize,
     ) -> PyResult<Option<TrialOut<'py>>> {
+        if self.inner.diverged().is_some() {
+            return Ok(None);
+        }
         let mut trace = Trace {
             every: trace_every,
             ..Trace::default()
         };
         let sim = &mut self.inner;
         let out = py.detach(|| sim.run_trial((trace_every > 0).then_some(&mut trace)))?;
-        match out {
-            None => Ok(None),
-            Some(m) => {
-                let tr = if trace_every > 0 {
-                    Some(trace_dict(py, &trace)?)
-                } else {
-                    None
-                };
-                Ok(Some((metrics_dict(py, &m)?, tr)))
-            }
-        }
+        let metrics = out.map(|m| metrics_dict(py, &m)).transpose()?;
+        let tr = if trace_every > 0 {
+            Some(trace_dict(py, &trace)?)
+        } else {
+            None
+        };
+        Ok(Some((metrics, tr)))
     }
 
     /// `(time s, trial, reason)` of the divergence that ended the run, or `None`.
