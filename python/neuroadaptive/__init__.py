@@ -20,6 +20,7 @@ from neuroadaptive._core import (
     saturate,
 )
 from neuroadaptive.experiment import ExperimentConfig, Result, run, run_many
+from neuroadaptive.sweep import SweepTable, sweep, tradeoff_figure, trials_to_converge
 
 __all__ = [
     "UPDATE_RULES",
@@ -32,10 +33,14 @@ __all__ = [
     "Result",
     "RigidArm",
     "Simulation",
+    "SweepTable",
     "VelocityFilter",
     "__version__",
     "paper",
     "run",
     "run_many",
     "saturate",
+    "sweep",
+    "tradeoff_figure",
+    "trials_to_converge",
 ]

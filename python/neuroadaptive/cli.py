@@ -7,8 +7,12 @@ import json
 import math
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from neuroadaptive.experiment import ExperimentConfig
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -84,6 +88,134 @@ def _parse_set(text: str) -> tuple[str, object]:
     return key.strip(), value
 
 
+def _parse_scalar(text: str) -> object:
+    """One sweep value: int, float, true/false, a JSON list (for pair and tuple fields), else
+    the string itself."""
+    t = text.strip()
+    if t.lower() in ("true", "false"):
+        return t.lower() == "true"
+    for kind in (int, float):
+        try:
+            return kind(t)
+        except ValueError:
+            pass
+    if t.startswith("["):
+        try:
+            return tuple(json.loads(t))
+        except json.JSONDecodeError:
+            raise ValueError(f"--param: bad list value {t!r}") from None
+    return t
+
+
+def _split_values(raw: str) -> list[str]:
+    """Splits on the commas outside brackets: `[1,0],[0,1]` is two values."""
+    parts, depth, cur = [], 0, ""
+    for ch in raw:
+        depth += (ch == "[") - (ch == "]")
+        if ch == "," and depth == 0:
+            parts.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    parts.append(cur)
+    return parts
+
+
+def _parse_param(text: str) -> tuple[str, list[object]]:
+    """`field=v1,v2,...` for `sweep --param`."""
+    if "=" not in text:
+        raise ValueError(f"--param: expected field=v1,v2,..., got {text!r}")
+    key, raw = text.split("=", 1)
+    parts = _split_values(raw)
+    if any(not p.strip() for p in parts):
+        raise ValueError(f"--param {key.strip()}: empty value in {raw!r}")
+    return key.strip(), [_parse_scalar(p) for p in parts]
+
+
+def _base_config(name: str) -> ExperimentConfig:
+    """`experimentN` (Table 5 row N) or one of Fig. 3's baselines."""
+    import neuroadaptive as na
+
+    if name.startswith("experiment") and name.removeprefix("experiment").strip().isdigit():
+        return na.paper.experiment(int(name.removeprefix("experiment")))
+    if name in na.paper.BASELINES:
+        return na.paper.baseline(name)
+    raise ValueError(f"--base: must be experiment1-4 or one of "
+                     f"{', '.join(na.paper.BASELINES)}, got {name!r}")
+
+
+def _check_values(base: ExperimentConfig, grid: dict[str, list[object]]) -> None:
+    """A value is bad when no combination containing it makes a valid configuration."""
+    import itertools
+
+    names = list(grid)
+    ok: dict[tuple[str, int], bool] = {}
+    why: dict[tuple[str, int], str] = {}
+    for idx in itertools.product(*(range(len(grid[n])) for n in names)):
+        point = {n: grid[n][i] for n, i in zip(names, idx, strict=True)}
+        try:
+            base.replace(**point)
+            valid, msg = True, ""
+        except (ValueError, TypeError) as e:
+            valid, msg = False, str(e)
+        for n, i in zip(names, idx, strict=True):
+            ok[n, i] = ok.get((n, i), False) or valid
+            why.setdefault((n, i), msg)
+    for (n, i), valid in ok.items():
+        if not valid:
+            raise ValueError(f"--param {n}={grid[n][i]!r}: {why[n, i]}")
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    """A parameter sweep on Dask: DIR/sweep.csv and the trade-off figures."""
+    from pathlib import Path
+
+    from neuroadaptive import sweep_plots
+    from neuroadaptive.sweep import sweep
+
+    base = _base_config(args.base)
+    changes = dict(_parse_set(s) for s in args.set)
+    if changes:
+        base = base.replace(**changes)
+    grid: dict[str, list[object]] = {}
+    for text in args.param:
+        key, values = _parse_param(text)
+        grid.setdefault(key, []).extend(v for v in values if v not in grid.get(key, []))
+    if not grid:
+        raise ValueError("--param: give at least one field=v1,v2,...")
+    unknown = sorted(set(grid) - set(base.to_dict()))
+    if unknown:
+        raise ValueError(f"--param: unknown ExperimentConfig field(s): {', '.join(unknown)}")
+    _check_values(base, grid)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    executor, client = None, None
+    if args.scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ValueError("--scheduler needs Dask: pip install 'neuroadaptive[dask]'") from None
+        client = Client(args.scheduler, timeout=args.timeout)
+        executor = client.get_executor()
+    try:
+        table = sweep(base, grid, trials=args.trials, samples=args.samples, seed=args.seed,
+                      executor=executor, out=out / "sweep.csv", workers=args.workers,
+                      progress=not args.quiet)
+    finally:
+        if client is not None:
+            client.close()
+    paths = sweep_plots.plots(table, out)
+    rows = table.records()
+    failed = [r for r in rows if r["error"]]
+    diverged = sum(1 for r in rows if r["diverged"])
+    print(f"{len(rows)} runs of {args.trials} trials: {diverged} diverged, {len(failed)} failed")
+    for r in failed[:5]:
+        point = ", ".join(f"{k}={r[k]!r}" for k in table.swept)
+        print(f"  failed: {point}: {r['error']}")
+    print(f"wrote {out / 'sweep.csv'}, {', '.join(paths)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and documentation)."""
     p = argparse.ArgumentParser(prog="neuroadaptive",
@@ -107,6 +239,27 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", action="store_true", help="print the result as JSON")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_run)
+    w = sub.add_parser("sweep", help="run a parameter sweep on Dask; CSV and trade-off plots")
+    w.add_argument("--param", action="append", default=[], metavar="FIELD=V1,V2,...",
+                   help="a swept ExperimentConfig field and its values (int, float, true/false, "
+                        "[list] or text; repeat a field to add values, e.g. layers=fit)")
+    w.add_argument("--samples", type=int, default=0,
+                   help="Monte Carlo samples per grid point (the UNCERTAIN parameters)")
+    w.add_argument("--seed", type=int, default=0, help="Monte Carlo seed")
+    w.add_argument("--trials", type=int, default=150)
+    w.add_argument("--base", default="experiment4",
+                   help="experiment1-4 or a baseline (backstepping, pid_tuned, pid_pretuned)")
+    w.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="change a field of the base configuration")
+    w.add_argument("--out", required=True, metavar="DIR",
+                   help="writes DIR/sweep.csv (resumable) and DIR/tradeoff_*.png")
+    w.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)")
+    w.add_argument("--timeout", type=float, default=30.0, help="seconds to reach --scheduler")
+    w.add_argument("--workers", type=int, default=None,
+                   help="local cluster size (default: one process per core)")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.set_defaults(func=_sweep)
     return p
 
 

@@ -1,0 +1,582 @@
+"""Parameter sweeps and Monte Carlo maps of closed-loop experiments, run on Dask (issue #7).
+
+`sweep(base, grid={field: values, ...}, trials=...)` runs `base.replace(**point)` for every
+combination of the grid values (itertools.product, in the grid's order) and returns a
+`SweepTable` with one row per run. With `samples=N`, every grid point is run N times with the
+uncertain parameters (`UNCERTAIN`, or `distributions=`) drawn from their distributions.
+
+Execution: each run is one call of the module-level worker `run_config(config_dict, trials)`,
+submitted to a `concurrent.futures.Executor`. By default a local Dask cluster (one worker
+process per core, one thread each, no dashboard); `executor=` takes any executor, e.g.
+`distributed.Client("tcp://scheduler:8786").get_executor()` for a cluster of many machines
+(every worker needs `neuroadaptive` installed). Without Dask (`pip install neuroadaptive[dask]`)
+a `ProcessPoolExecutor`. Rows stream back as runs finish; a run that fails is a row with its
+`error`, and the sweep goes on.
+
+Resuming: with `out=`, each finished row is appended to a CSV at once (and flushed). `out` is a
+CSV file when it ends in ".csv", otherwise a directory (created) holding `sweep.csv`. A sweep
+started again with the same `out` reads the rows there and runs only the missing ones; a row is
+identified by its swept values, its Monte Carlo sample and the Monte Carlo seed. Rows with an
+error, and rows cut short by a crash, are dropped from the file and run again. A file written by
+a different sweep (other base configuration, trial count or distributions: the `sweep_id`
+column) is an error rather than a silent mix.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+import tempfile
+import time
+import warnings
+import zlib
+from collections.abc import Iterator, Mapping, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from neuroadaptive.experiment import ExperimentConfig, _Progress, run
+
+__all__ = ["DEFAULT_TOLERANCE", "DEFAULT_WINDOW", "DISTRIBUTION_KINDS", "METRIC_COLUMNS",
+           "UNCERTAIN", "SweepTable", "draw", "run_config", "sweep", "tradeoff_figure",
+           "trials_to_converge"]
+
+#: Relative band of `trials_to_converge` around the final RMS.
+DEFAULT_TOLERANCE = 0.05
+#: Trials the RMS must stay inside the band, at least, to count as converged.
+DEFAULT_WINDOW = 10
+
+#: Distribution kinds of `distributions={field: (kind, a, b)}`:
+#: "uniform" U(a, b); "relative" base * (1 + U(a, b)); "normal" N(mean a, sd b);
+#: "loguniform" exp(U(ln a, ln b)). Pair fields (one value per joint) draw each joint
+#: independently.
+DISTRIBUTION_KINDS = ("uniform", "relative", "normal", "loguniform")
+
+#: The default Monte Carlo set: what the paper leaves uncertain (NOTES #1, #5, "Velocity filter").
+UNCERTAIN: dict[str, tuple[str, float, float]] = {
+    # Table 1's spring stiffness, +-10 % on each joint independently
+    "stiffness": ("relative", -0.10, 0.10),
+    # an unknown payload, 0-1 kg (the paper's is 0.54 kg)
+    "payload": ("uniform", 0.0, 1.0),
+    # rotor friction, not given (NOTES #5): 0-0.5 N m s/rad viscous, 0-0.1 N m Coulomb per joint
+    "rotor_viscous": ("uniform", 0.0, 0.5),
+    "rotor_coulomb": ("uniform", 0.0, 0.1),
+    # velocity-filter cutoff between the formula's 25 pi rad/s and the text's 25 Hz = 50 pi rad/s
+    "filter_omega_f": ("uniform", 25.0 * math.pi, 50.0 * math.pi),
+}
+
+#: Columns every row has after the swept and drawn fields, in CSV order.
+METRIC_COLUMNS = ("layers_used", "trials", "final_rms_deg", "trials_to_converge", "diverged",
+                  "diverged_trial", "max_weight", "wall_s", "error")
+_KEY_COLUMNS = ("sample", "mc_seed")
+_ID_COLUMN = "sweep_id"
+_FIELDS = tuple(f.name for f in dataclasses.fields(ExperimentConfig))
+
+
+def trials_to_converge(rms: Sequence[float] | np.ndarray, tol: float = DEFAULT_TOLERANCE, *,
+                       window: int = DEFAULT_WINDOW, atol: float = 0.0,
+                       diverged: bool = False) -> int | None:
+    """Trials to converge: the 1-based number n of the first trial from which the RMS stays in
+    the band |rms_k - rms_final| <= max(tol * rms_final, atol) through the last trial.
+
+    A run counts as converged only when it sat in that band for at least `window` trials at the
+    end (n <= N - window + 1, N trials); otherwise (still settling, too short), when it
+    `diverged`, or when any RMS is non-finite, the answer is None. Looking back from the end
+    makes a learning curve that passes through the band early and leaves it again (drift,
+    bursting) count from its last entry, not its first.
+    """
+    if not (math.isfinite(tol) and tol >= 0 and math.isfinite(atol) and atol >= 0):
+        raise ValueError(f"trials_to_converge: tol and atol must be finite and >= 0, "
+                         f"got {tol!r}, {atol!r}")
+    if not isinstance(window, int) or window < 1:
+        raise ValueError(f"trials_to_converge: window must be an int >= 1, got {window!r}")
+    r = np.asarray(rms, dtype=float).ravel()
+    if diverged or r.size < window or not np.all(np.isfinite(r)):
+        return None
+    band = max(tol * abs(r[-1]), atol)
+    outside = np.flatnonzero(np.abs(r - r[-1]) > band)
+    n = int(outside[-1]) + 2 if outside.size else 1
+    return n if r.size - n + 1 >= window else None
+
+
+def run_config(config: dict[str, Any], trials: int) -> dict[str, Any]:
+    """The sweep's worker: one `run` of `ExperimentConfig.from_dict(config)`, summarised as a
+    plain dict of `METRIC_COLUMNS`. Every exception (an invalid configuration too) ends up in
+    the row's `error` field; nothing is raised. Module-level and plain data in and out, so any
+    executor can ship it."""
+    t0 = time.perf_counter()
+    row: dict[str, Any] = dict.fromkeys(METRIC_COLUMNS)
+    try:
+        res = run(ExperimentConfig.from_dict(config), trials)
+        row.update(
+            layers_used=int(res.layers), trials=int(res.trials),
+            final_rms_deg=res.final_rms_deg,
+            trials_to_converge=trials_to_converge(res.rms_deg, diverged=res.diverged),
+            diverged=bool(res.diverged),
+            diverged_trial=int(res.diverged_at[1]) + 1 if res.diverged_at else None,
+            max_weight=float(np.max(res.max_weight)) if res.max_weight.size else None,
+        )
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException as e:  # noqa: B036 - pyo3's PanicException derives from BaseException
+        row["error"] = f"{type(e).__name__}: {e}".replace("\n", " ")
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def draw(distributions: Mapping[str, tuple[str, float, float]], base: ExperimentConfig,
+         seed: int, sample: int) -> dict[str, Any]:
+    """Monte Carlo sample `sample` of the uncertain fields: {field: value}.
+
+    Each field has its own stream, `default_rng(SeedSequence([seed, sample, crc32(field)]))`,
+    so a draw depends on nothing else: not on the execution order or the executor, not on which
+    other fields are drawn, and not on the grid point (sample s is the same plant at every grid
+    point: common random numbers, so grid points compare without the noise of different plants).
+    """
+    base_values = base.to_dict()
+    out: dict[str, Any] = {}
+    for name in sorted(distributions):
+        kind, a, b = _distribution(name, distributions[name], base_values)
+        rng = np.random.default_rng(np.random.SeedSequence(
+            [seed, sample, zlib.crc32(name.encode())]))
+        ref = base_values[name]
+        n = len(ref) if isinstance(ref, list) else 1
+        if kind == "uniform":
+            vals = rng.uniform(a, b, n)
+        elif kind == "relative":
+            vals = np.asarray(ref if isinstance(ref, list) else [ref], float) * (
+                1.0 + rng.uniform(a, b, n))
+        elif kind == "normal":
+            vals = rng.normal(a, b, n)
+        else:
+            vals = np.exp(rng.uniform(math.log(a), math.log(b), n))
+        out[name] = [float(v) for v in vals] if isinstance(ref, list) else float(vals[0])
+    return out
+
+
+def _distribution(name: str, spec: Any, base_values: dict[str, Any]) -> tuple[str, float, float]:
+    if name not in base_values:
+        raise ValueError(f"distributions: unknown ExperimentConfig field {name!r}")
+    ref = base_values[name]
+    numeric = (isinstance(ref, float) or (isinstance(ref, list) and len(ref) == 2
+               and all(isinstance(v, float) for v in ref)))
+    if not numeric:
+        raise ValueError(f"distributions: {name} is not a float or a pair of floats")
+    try:
+        kind, a, b = spec
+        a, b = float(a), float(b)
+    except (TypeError, ValueError):
+        raise ValueError(f"distributions: {name} must be (kind, a, b), got {spec!r}") from None
+    if kind not in DISTRIBUTION_KINDS:
+        raise ValueError(f"distributions: {name}: kind must be one of "
+                         f"{', '.join(map(repr, DISTRIBUTION_KINDS))}, got {kind!r}")
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise ValueError(f"distributions: {name}: bounds must be finite, got {a!r}, {b!r}")
+    if kind in ("uniform", "relative", "loguniform") and not a <= b:
+        raise ValueError(f"distributions: {name}: need a <= b, got {a!r}, {b!r}")
+    if kind == "loguniform" and a <= 0:
+        raise ValueError(f"distributions: {name}: loguniform needs a > 0, got {a!r}")
+    if kind == "normal" and b < 0:
+        raise ValueError(f"distributions: {name}: the standard deviation must be >= 0, got {b!r}")
+    return kind, a, b
+
+
+def _cell(v: Any) -> str:
+    """A value as CSV text: exact float repr, JSON for lists, empty for None."""
+    if v is None:
+        return ""
+    if isinstance(v, tuple | list):
+        return json.dumps([_plain(x) for x in v])
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def _plain(v: Any) -> Any:
+    return [_plain(x) for x in v] if isinstance(v, tuple | list) else v
+
+
+def _parse_cell(text: str) -> Any:
+    """The inverse of `_cell` for values whose type is not known in advance."""
+    if text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+_METRIC_TYPES = {"layers_used": int, "trials": int, "final_rms_deg": float,
+                 "trials_to_converge": int, "diverged": bool, "diverged_trial": int,
+                 "max_weight": float, "wall_s": float, "error": str}
+
+
+def _parse_metric(name: str, text: str) -> Any:
+    if text == "":
+        return None
+    kind = _METRIC_TYPES[name]
+    if kind is bool:
+        if text not in ("True", "False"):
+            raise ValueError(text)
+        return text == "True"
+    return kind(text)
+
+
+class SweepTable:
+    """The rows of a sweep, one per run, in grid order (then Monte Carlo sample).
+
+    Columns: the swept fields; with Monte Carlo, `sample`, `mc_seed` and the drawn fields; then
+    `METRIC_COLUMNS`: `layers_used` (resolved, for `layers="fit"`), `trials` (completed),
+    `final_rms_deg` (the last completed trial's RMS, deg), `trials_to_converge` (see
+    `trials_to_converge`), `diverged`, `diverged_trial` (1-based), `max_weight` (max |w| over
+    the run), `wall_s` (the worker's wall time), `error` (None, or the exception's message).
+    """
+
+    def __init__(self, rows: Sequence[dict[str, Any]], columns: Sequence[str],
+                 swept: Sequence[str] = (), drawn: Sequence[str] = ()) -> None:
+        self.columns = tuple(columns)
+        self.swept = tuple(swept)
+        self.drawn = tuple(drawn)
+        self._rows = [{c: r.get(c) for c in self.columns} for r in rows]
+
+    @classmethod
+    def from_csv(cls, path: str | os.PathLike[str]) -> SweepTable:
+        """Reads a CSV written by `to_csv` or streamed by `sweep(out=...)` (file order)."""
+        with open(path, newline="") as fh:
+            reader = csv.reader(fh)
+            header = next(reader, None)
+            lines = list(reader)
+        if header is None or "sample" not in header or "layers_used" not in header:
+            raise ValueError(f"{path}: not a sweep table (no sample/layers_used columns)")
+        i, j = header.index("sample"), header.index("layers_used")
+        swept, drawn = header[:i], header[i + len(_KEY_COLUMNS):j]
+        rows = []
+        for line in lines:
+            if len(line) != len(header):
+                continue  # cut short by a crash
+            text = dict(zip(header, line, strict=True))
+            row = {c: _parse_cell(text[c]) for c in (*swept, *drawn)}
+            if _ID_COLUMN in text:
+                row[_ID_COLUMN] = text[_ID_COLUMN]
+            try:
+                for c in _KEY_COLUMNS:
+                    row[c] = int(text[c]) if text.get(c) else None
+                row.update({m: _parse_metric(m, text[m]) for m in METRIC_COLUMNS if m in text})
+            except ValueError:
+                continue
+            rows.append(row)
+        return cls(rows, header, swept, drawn)
+
+    def records(self) -> list[dict[str, Any]]:
+        """The rows as dicts (copies)."""
+        return [dict(r) for r in self._rows]
+
+    def column(self, name: str) -> list[Any]:
+        """One column's values."""
+        if name not in self.columns:
+            raise ValueError(f"column: no column {name!r}; have {', '.join(self.columns)}")
+        return [r[name] for r in self._rows]
+
+    def failed(self) -> list[dict[str, Any]]:
+        """The rows whose run raised."""
+        return [dict(r) for r in self._rows if r.get("error")]
+
+    def to_csv(self, path: str | os.PathLike[str]) -> None:
+        """Writes the table as CSV (the format `out=` streams; floats round-trip exactly)."""
+        Path(path).write_text(_csv_text(self.columns, self._rows), newline="")
+
+    def to_pandas(self) -> Any:
+        """A `pandas.DataFrame` of the rows (needs pandas)."""
+        import pandas as pd  # type: ignore[import-untyped]
+
+        return pd.DataFrame(self.records(), columns=list(self.columns))
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        return iter(self.records())
+
+    def __repr__(self) -> str:
+        bad = sum(1 for r in self._rows if r.get("error"))
+        div = sum(1 for r in self._rows if r.get("diverged"))
+        return (f"SweepTable({len(self)} rows over {', '.join(self.swept) or 'no fields'}; "
+                f"{div} diverged, {bad} failed)")
+
+
+def _csv_text(columns: Sequence[str], rows: Sequence[dict[str, Any]], header: bool = True) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    if header:
+        w.writerow(columns)
+    for r in rows:
+        w.writerow([_cell(r.get(c)) for c in columns])
+    return buf.getvalue()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Job:
+    """One run: its position, key and configuration."""
+
+    order: int
+    values: dict[str, Any]
+    sample: int | None
+    drawn: dict[str, Any]
+    config: dict[str, Any]
+
+    def key(self, swept: Sequence[str], mc_seed: int | None) -> tuple[str, ...]:
+        return (*(_cell(self.values[f]) for f in swept), _cell(self.sample), _cell(mc_seed))
+
+
+def _coerce(base: dict[str, Any], name: str, value: Any) -> Any:
+    """Grid values in the field's own type where it is unambiguous (25 -> 25.0 for a float
+    field), so equal configurations have equal keys."""
+    if isinstance(base[name], float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _jobs(base: ExperimentConfig, grid: Mapping[str, Sequence[Any]], samples: int,
+          seed: int, dists: Mapping[str, tuple[str, float, float]]) -> list[_Job]:
+    base_dict = base.to_dict()
+    names = list(grid)
+    values = []
+    for n in names:  # coerced, duplicates dropped (first kept)
+        seen: dict[str, Any] = {}
+        for v in grid[n]:
+            c = _coerce(base_dict, n, v)
+            seen.setdefault(_cell(c), c)
+        values.append(list(seen.values()))
+    draws = [draw(dists, base, seed, s) for s in range(samples)] if samples else [{}]
+    jobs: list[_Job] = []
+    for point in itertools.product(*values):
+        vals = dict(zip(names, point, strict=True))
+        for s, drawn in enumerate(draws):
+            config = {**base_dict, **{k: _plain(v) for k, v in vals.items()}, **drawn}
+            jobs.append(_Job(len(jobs), vals, s if samples else None, drawn, config))
+    return jobs
+
+
+def _sweep_id(base: ExperimentConfig, swept: Sequence[str], trials: int,
+              dists: Mapping[str, Any]) -> str:
+    """A fingerprint of everything that makes a row besides its key."""
+    cfg = {k: v for k, v in base.to_dict().items()
+           if k not in swept and k not in dists and k not in ("name", "notes")}
+    text = json.dumps({"base": cfg, "trials": trials,
+                       "distributions": {k: list(v) for k, v in sorted(dists.items())}},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _csv_path(out: str | os.PathLike[str]) -> Path:
+    p = Path(out)
+    if p.suffix.lower() == ".csv":
+        p.parent.mkdir(parents=True, exist_ok=True)
+        return p
+    p.mkdir(parents=True, exist_ok=True)
+    return p / "sweep.csv"
+
+
+def _read_existing(path: Path, columns: Sequence[str], sweep_id: str,
+                   swept: Sequence[str]) -> dict[tuple[str, ...], dict[str, Any]]:
+    """The finished rows of an earlier run of this sweep, by key; rewrites the file without its
+    failed or truncated rows."""
+    with open(path, newline="") as fh:
+        reader = csv.reader(fh)
+        header = next(reader, None)
+        lines = list(reader)
+    if header is None:
+        path.write_text(_csv_text(columns, []), newline="")
+        return {}
+    if tuple(header) != tuple(columns):
+        raise ValueError(f"out: {path} has the columns {','.join(header)}, this sweep writes "
+                         f"{','.join(columns)}; choose another out")
+    done: dict[tuple[str, ...], dict[str, Any]] = {}
+    keep: list[list[str]] = []
+    nkey = len(swept) + len(_KEY_COLUMNS)
+    for line in lines:
+        if len(line) != len(columns):
+            continue  # cut short by a crash
+        text = dict(zip(columns, line, strict=True))
+        if text[_ID_COLUMN] != sweep_id:
+            raise ValueError(f"out: {path} holds rows of another sweep (sweep_id "
+                             f"{text[_ID_COLUMN]}, this one {sweep_id}: the base configuration, "
+                             f"trials or distributions differ); choose another out")
+        try:
+            metrics = {m: _parse_metric(m, text[m]) for m in METRIC_COLUMNS}
+        except ValueError:
+            continue
+        if metrics["error"]:
+            continue  # run again
+        done[tuple(line[:nkey])] = metrics
+        keep.append(line)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            csv.writer(fh, lineterminator="\n").writerows([header, *keep])
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return done
+
+
+def _default_executor(workers: int | None) -> tuple[Executor, list[Any]]:
+    """A local Dask cluster's executor (one process per core, one thread each, no dashboard),
+    or a ProcessPoolExecutor without Dask; and what to close afterwards."""
+    n = workers or os.cpu_count() or 1
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        pool = ProcessPoolExecutor(max_workers=n)
+        return pool, [pool]
+    with warnings.catch_warnings():
+        # with the dashboard off, the scheduler's health endpoint still prefers port 8787
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+    client = Client(cluster)
+    return client.get_executor(), [client, cluster]
+
+
+def _close(resources: list[Any], cancel: bool) -> None:
+    for r in resources:
+        if isinstance(r, Executor):
+            r.shutdown(wait=True, cancel_futures=cancel)
+        else:
+            r.close()
+
+
+def sweep(base_config: ExperimentConfig, grid: Mapping[str, Sequence[Any]] | None = None, *,
+          trials: int = 150, samples: int = 0, seed: int = 0,
+          distributions: Mapping[str, tuple[str, float, float]] | None = None,
+          executor: Executor | Any | None = None, out: str | os.PathLike[str] | None = None,
+          workers: int | None = None, progress: bool = False) -> SweepTable:
+    """Runs `base_config.replace(**point)` for every combination of `grid` ({field: values}),
+    `trials` trials each, and returns the `SweepTable` (one row per run, grid order).
+
+    `samples=N` (> 0) runs every point N times with the `distributions` ({field: (kind, a, b)},
+    see `DISTRIBUTION_KINDS`; default `UNCERTAIN` without the swept fields) drawn by `draw` from
+    `seed`. `executor`: any `concurrent.futures.Executor` (or a `distributed.Client`); None
+    starts a local Dask cluster of `workers` processes (default: one per core), or a process
+    pool without Dask. `out`: stream rows to a CSV and resume from it (module docstring).
+
+    An unknown field or bad sweep argument raises ValueError at once; a value that makes the
+    configuration (or its run) fail gives a row with that `error`.
+    """
+    if not isinstance(base_config, ExperimentConfig):
+        raise ValueError(f"base_config: must be an ExperimentConfig, got {type(base_config)}")
+    grid = dict(grid or {})
+    unknown = sorted(set(grid) - set(_FIELDS))
+    if unknown:
+        raise ValueError(f"grid: unknown ExperimentConfig field(s): {', '.join(unknown)}")
+    for name, vals in grid.items():
+        if isinstance(vals, str | bytes) or not isinstance(vals, Sequence) or not vals:
+            raise ValueError(f"grid: {name} needs a non-empty list of values, got {vals!r}")
+    if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
+        raise ValueError(f"trials: must be an int >= 1, got {trials!r}")
+    if not isinstance(samples, int) or isinstance(samples, bool) or samples < 0:
+        raise ValueError(f"samples: must be an int >= 0, got {samples!r}")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed: must be an int >= 0, got {seed!r}")
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers: must be an int >= 1, got {workers!r}")
+    if executor is not None and not isinstance(executor, Executor):
+        if not hasattr(executor, "get_executor"):
+            raise ValueError(f"executor: must be a concurrent.futures.Executor or a "
+                             f"distributed.Client, got {type(executor)}")
+        executor = executor.get_executor()
+    if samples:
+        if distributions is None:
+            dists = {k: v for k, v in UNCERTAIN.items() if k not in grid}
+        else:
+            dists = dict(distributions)
+            both = sorted(set(dists) & set(grid))
+            if both:
+                raise ValueError(f"distributions: {', '.join(both)} also swept in the grid")
+        base_values = base_config.to_dict()
+        for name, spec in dists.items():
+            _distribution(name, spec, base_values)
+    else:
+        dists = {}
+    swept = list(grid)
+    drawn = sorted(dists)
+    mc_seed = seed if samples else None
+    columns = (*swept, *_KEY_COLUMNS, *drawn, *METRIC_COLUMNS, _ID_COLUMN)
+    sweep_id = _sweep_id(base_config, swept, trials, dists)
+    jobs = _jobs(base_config, grid, samples, seed, dists)
+
+    def key_row(job: _Job, metrics: dict[str, Any]) -> dict[str, Any]:
+        return {**job.values, "sample": job.sample, "mc_seed": mc_seed, **job.drawn,
+                **metrics, _ID_COLUMN: sweep_id}
+
+    rows: dict[int, dict[str, Any]] = {}
+    path = _csv_path(out) if out is not None else None
+    if path is not None and path.exists():
+        done = _read_existing(path, columns, sweep_id, swept)
+        for job in jobs:
+            prev = done.get(job.key(swept, mc_seed))
+            if prev is not None:
+                metrics = {m: prev[m] for m in METRIC_COLUMNS}
+                rows[job.order] = key_row(job, metrics)
+    elif path is not None:
+        path.write_text(_csv_text(columns, []), newline="")
+    todo = [j for j in jobs if j.order not in rows]
+
+    resources: list[Any] = []
+    if todo and executor is None:
+        executor, resources = _default_executor(workers)
+    bar = _Progress(len(jobs), "sweep", progress)
+    fh = open(path, "a", newline="") if path is not None else None  # noqa: SIM115
+    finished = False
+    futures: dict[Future[dict[str, Any]], _Job] = {}
+    try:
+        for job in todo:
+            assert executor is not None
+            futures[executor.submit(run_config, job.config, trials)] = job
+        bar.update(len(rows), None)
+        for fut in as_completed(futures):
+            job = futures[fut]
+            try:
+                metrics = fut.result()
+            except Exception as e:  # the executor failed (a worker died): not the run
+                metrics = dict.fromkeys(METRIC_COLUMNS)
+                metrics["error"] = f"executor: {type(e).__name__}: {e}".replace("\n", " ")
+            row = key_row(job, {m: metrics.get(m) for m in METRIC_COLUMNS})
+            rows[job.order] = row
+            if fh is not None:
+                fh.write(_csv_text(columns, [row], header=False))
+                fh.flush()
+            bar.update(len(rows), row["final_rms_deg"])
+        finished = True
+    finally:
+        if not finished:
+            for f in futures:
+                f.cancel()
+        bar.close()
+        if fh is not None:
+            fh.close()
+        _close(resources, cancel=not finished)
+    return SweepTable([rows[j.order] for j in jobs], columns, swept, drawn)
+
+
+def tradeoff_figure(table: SweepTable | str | os.PathLike[str], path: str | os.PathLike[str],
+                    **kwargs: Any) -> dict[str, Any]:
+    """The trade-off heat map of a sweep table (or of a sweep CSV): final RMS over frequency x
+    layers, diverged cells hatched, the divergence boundary drawn; saved to `path`. Returns
+    the drawn grid (see `neuroadaptive.sweep_plots.heatmap`, which takes the same keywords)."""
+    from neuroadaptive import sweep_plots
+
+    if not isinstance(table, SweepTable):
+        table = SweepTable.from_csv(table)
+    return sweep_plots.heatmap(table, path, **kwargs)
