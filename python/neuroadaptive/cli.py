@@ -201,6 +201,10 @@ def _sweep(args: argparse.Namespace) -> int:
         table = sweep(base, grid, trials=args.trials, samples=args.samples, seed=args.seed,
                       executor=executor, out=out / "sweep.csv", workers=args.workers,
                       progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"neuroadaptive: interrupted; the finished rows are in {out / 'sweep.csv'}: "
+              f"run the same command again to resume", file=sys.stderr)
+        return 130
     finally:
         if client is not None:
             client.close()

@@ -30,6 +30,7 @@ import hashlib
 import io
 import itertools
 import json
+import logging
 import math
 import os
 import tempfile
@@ -444,7 +445,7 @@ def _default_executor(workers: int | None) -> tuple[Executor, list[Any]]:
         # with the dashboard off, the scheduler's health endpoint still prefers port 8787
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=None, silence_logs=logging.ERROR)
     client = Client(cluster)
     return client.get_executor(), [client, cluster]
 
