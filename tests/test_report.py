@@ -9,9 +9,11 @@ import pytest
 from neuroadaptive import cli, report
 
 SECTIONS = ("## Table 3", "## The plant and its calibration", "## Fig. 3", "## Table 5",
-            "### 25 Hz", "## Configuration", "## Claims", "## Figures")
+            "### 25 Hz", "## Configuration", "## The trade-off (sweep)", "## Claims",
+            "## Figures")
 FIGURES = ("fig3_linear_baselines.png", "fig4_deflection.png", "fig5_rms_per_trial.png",
-           "fig6_max_weight.png", "fig7_summary.png", "fig8_tracking.png", "fig_25hz.png")
+           "fig6_max_weight.png", "fig7_summary.png", "fig8_tracking.png", "fig_25hz.png",
+           "fig_tradeoff.png")
 
 
 @pytest.fixture(scope="module")

@@ -365,21 +365,35 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def trials_to_converge(rms: Sequence[float] | np.ndarray, tol: float = 0.05) -> int | None:
-    """The first trial (1-based) after which the RMS stays within 5 % (`tol`) of its final
-    value (the mean of the last 10 % of trials); None for fewer than 10 trials.
+#: trials_to_converge: relative band around the final RMS, and how many trials it must hold.
+DEFAULT_TOLERANCE = 0.05
+DEFAULT_WINDOW = 10
 
-    A run whose error never settles converges only at its last trials, so the count is also
-    a measure of how long the learning kept changing the error.
+
+def trials_to_converge(rms: Sequence[float] | np.ndarray, tol: float = DEFAULT_TOLERANCE, *,
+                       window: int = DEFAULT_WINDOW, atol: float = 0.0,
+                       diverged: bool = False) -> int | None:
+    """Trials to converge: the 1-based number n of the first trial from which the RMS stays in
+    the band |rms_k - rms_final| <= max(tol * rms_final, atol) through the last trial.
+
+    A run counts as converged only when it sat in that band for at least `window` trials at the
+    end (n <= N - window + 1, N trials); otherwise (still settling, too short), when it
+    `diverged`, or when any RMS is non-finite, the answer is None. Looking back from the end
+    makes a learning curve that passes through the band early and leaves it again (drift,
+    bursting) count from its last entry, not its first.
     """
-    r = np.asarray(rms, dtype=float)
-    if r.size < 10 or not np.all(np.isfinite(r)):
+    if not (math.isfinite(tol) and tol >= 0 and math.isfinite(atol) and atol >= 0):
+        raise ValueError(f"trials_to_converge: tol and atol must be finite and >= 0, "
+                         f"got {tol!r}, {atol!r}")
+    if not isinstance(window, int) or window < 1:
+        raise ValueError(f"trials_to_converge: window must be an int >= 1, got {window!r}")
+    r = np.asarray(rms, dtype=float).ravel()
+    if diverged or r.size < window or not np.all(np.isfinite(r)):
         return None
-    final = float(np.mean(r[-max(1, r.size // 10):]))
-    outside = np.flatnonzero(np.abs(r - final) > tol * final)
-    if not outside.size:
-        return 1
-    return None if outside[-1] == r.size - 1 else int(outside[-1] + 2)
+    band = max(tol * abs(r[-1]), atol)
+    outside = np.flatnonzero(np.abs(r - r[-1]) > band)
+    n = int(outside[-1]) + 2 if outside.size else 1
+    return n if r.size - n + 1 >= window else None
 
 
 def run(cfg: ExperimentConfig, trials: int = 150, *, progress: bool = False,

@@ -15,6 +15,7 @@ import os
 import platform
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,12 @@ import numpy as np
 
 from neuroadaptive import _tables, paper, plots, stability
 from neuroadaptive.experiment import ExperimentConfig, Result, run_many, trials_to_converge
+from neuroadaptive.sweep import sweep, tradeoff_figure
+
+#: The trade-off sweep of the report: network rate x layers on experiment 4, learning variant.
+TRADEOFF_GRID = {"frequency_hz": (25.0, 50.0, 100.0, 200.0), "layers": (100, 200, 400, 800)}
+CONVERGENCE = ("trials to converge: the first trial from which the RMS stays within 5 % of the "
+               "last trial's RMS through the end, for at least 10 trials (None otherwise)")
 
 #: The variants of every network experiment.
 VARIANTS = ("as_stated", "learning")
@@ -168,9 +175,19 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
     for r, res in zip(runs, results, strict=True):
         r.result = res
 
+    log(f"trade-off sweep: {len(TRADEOFF_GRID['frequency_hz']) * len(TRADEOFF_GRID['layers'])}"
+        f" runs of {trials} trials (frequency x layers, experiment 4, learning variant)")
+    tradeoff_base, _ = variant(paper.experiment(4, **plant), "learning")
+    with ThreadPoolExecutor(max_workers=threads or os.cpu_count() or 1) as pool:
+        table = sweep(tradeoff_base, TRADEOFF_GRID, trials=trials, executor=pool,
+                      progress=progress)
+
     log("figures")
     figures = _figures(out, baselines, runs, trials)
+    tradeoff_figure(table, out / "fig_tradeoff.png")
+    figures.append(out / "fig_tradeoff.png")
     data = _results_json(table3, baselines, runs, plant, trials)
+    data["tradeoff"] = {"grid": TRADEOFF_GRID, "rows": table.records()}
     data["figures"] = [p.name for p in figures]
     data["wall_time_s"] = time.perf_counter() - t0
     (out / "results.json").write_text(json.dumps(_json(data), indent=1))
@@ -254,7 +271,7 @@ def _results_json(table3: dict[str, Any], baselines: dict[str, Result], runs: li
         "config": {"trials": trials, "plant": plant,
                    "calibration": paper.CALIBRATION_NOTE,
                    "rms_definition": "sqrt(mean over one trial's 2 kHz samples of e1^2 + e2^2)",
-                   "trials_to_converge": trials_to_converge.__doc__,
+                   "trials_to_converge": CONVERGENCE,
                    "python": platform.python_version(), "machine": platform.machine()},
         "paper": {"table5": list(_tables.TABLE5), "fig3": dict(_tables.FIG3)},
     }
@@ -309,8 +326,7 @@ def _markdown(data: dict[str, Any], runs: list[Run], baselines: dict[str, Result
             ours += f" (diverged at {res.diverged_at[0]:.1f} s)"
         lines.append(f"| {name} | {paper_fig3[name]} | {ours} |")
     lines += ["", "## Table 5: the network experiments", "",
-              "RMS after convergence is the last trial's RMS; trials to converge: "
-              + (trials_to_converge.__doc__ or "").strip().splitlines()[0], "",
+              f"RMS after convergence is the last trial's RMS; {CONVERGENCE}.", "",
               "| exp | rate | update | m | variant | final RMS ours (paper) | trials to converge "
               "ours (paper) | diverged |", "|---|---|---|---|---|---|---|---|"]
     table5 = {row["id"]: row for row in _tables.TABLE5}
@@ -341,6 +357,17 @@ def _markdown(data: dict[str, Any], runs: list[Run], baselines: dict[str, Result
             if key not in seen:
                 seen.add(key)
                 lines.append(f"| {c.field} | {_fmt(c.value)} | {c.reason} |")
+    lines += ["", "## The trade-off (sweep)", "",
+              "Final RMS (deg) of experiment 4's learning variant over network rate x layers "
+              "(x: diverged):", "", "| rate \\ layers | "
+              + " | ".join(str(m) for m in TRADEOFF_GRID["layers"]) + " |",
+              "|---" * (1 + len(TRADEOFF_GRID["layers"])) + "|"]
+    cells = {(r["frequency_hz"], r["layers"]): r for r in data["tradeoff"]["rows"]}
+    for f in TRADEOFF_GRID["frequency_hz"]:
+        row = [cells.get((f, m)) for m in TRADEOFF_GRID["layers"]]
+        lines.append(f"| {f:g} Hz | " + " | ".join(
+            "—" if r is None else "x" if r["diverged"] else _fmt(r["final_rms_deg"])
+            for r in row) + " |")
     lines += ["", "## Claims", ""] + [f"- {c}" for c in claims(data, baselines)]
     lines += ["", "## Figures", ""] + [f"![{p.stem}]({p.name})" for p in figures]
     lines += ["", f"Wall time: {data['wall_time_s']:.1f} s. RMS: "
