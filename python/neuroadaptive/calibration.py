@@ -19,8 +19,9 @@ says how (never by tuning a parameter toward a result it is later compared with)
   `actuator_hypothesis` fits one added actuator dynamic (transport delay or first-order lag)
   to `K_u,1` and reports how it predicts Table 2's other seven entries.
 * **Rotor friction** (viscous `b`, Coulomb `F_c`, one value each for both rotors) from Fig. 3's
-  three linear baselines with the payload (`fit_friction`): a grid over `(b, F_c)`, a 1-D
-  refinement along the feasibility boundary, residuals and sensitivities.
+  three linear baselines with the payload (`fit_friction`): a grid over `(b, F_c)`, then
+  Nelder-Mead on the squared log-ratio residuals of the two RMS values, subject to the
+  pretuned PID diverging; residuals and sensitivities.
 
 `calibrate()` runs everything (about 10-20 s on two cores) and returns a JSON-able
 `Calibration`; `CALIBRATED` holds the plant values it produced.
@@ -550,14 +551,15 @@ def baseline_rms(rotor_viscous: float, rotor_coulomb: float, payload_inertia: fl
     return {n: _summarise(r) for n, r in zip(names, results, strict=True)}
 
 
-def _residuals(out: dict[str, dict[str, Any]]) -> dict[str, float]:
+def _residuals(out: dict[str, dict[str, Any]],
+               targets: dict[str, float] | None = None) -> dict[str, float]:
     """Log-ratio residuals ln(model / paper) of the two Fig. 3 RMS values."""
     return {n: math.log(out[n]["rms_deg"] / t) if out[n]["rms_deg"] > 0 else math.nan
-            for n, t in FIG3_TARGETS.items()}
+            for n, t in (targets or FIG3_TARGETS).items()}
 
 
-def _objective(out: dict[str, dict[str, Any]]) -> float:
-    r = _residuals(out)
+def _objective(out: dict[str, dict[str, Any]], targets: dict[str, float] | None = None) -> float:
+    r = _residuals(out, targets)
     s = sum(v * v for v in r.values())
     return s if math.isfinite(s) else math.inf
 
@@ -590,10 +592,12 @@ GRID_FC = (0.0, 0.025, 0.05, 0.075, 0.1, 0.2)
 BASELINE_NAMES = ("backstepping", "pid_tuned", "pid_pretuned")
 
 
-def _point(b: float, fc: float, out: dict[str, dict[str, Any]]) -> dict[str, Any]:
+def _point(b: float, fc: float, out: dict[str, dict[str, Any]],
+           targets: dict[str, float] | None = None) -> dict[str, Any]:
     """One evaluated (b, F_c): objective, residuals, RMS, and the two feasibility facts."""
     pre = out.get("pid_pretuned")
-    return {"b": b, "fc": fc, "objective": _objective(out), "residuals": _residuals(out),
+    return {"b": b, "fc": fc, "objective": _objective(out, targets),
+            "residuals": _residuals(out, targets),
             "stable": not (out["backstepping"]["diverged"] or out["pid_tuned"]["diverged"]),
             "pretuned_diverged": None if pre is None else bool(pre["diverged"]), "rms": out}
 
@@ -620,7 +624,9 @@ def friction_grid(payload_inertia: float, *, grid_b: Sequence[float] = GRID_B,
 
 def fit_friction(payload_inertia: float, *, constrained: bool = True,
                  grid: list[dict[str, Any]] | None = None, trials: int = 3,
-                 refine: bool = True, max_evaluations: int = 20, **cfg: Any) -> FrictionFit:
+                 refine: bool = True, max_evaluations: int = 20,
+                 targets: dict[str, float] | None = None, sensitivity: bool = True,
+                 **cfg: Any) -> FrictionFit:
     """Identifies the rotor viscous friction `b` and Coulomb level `F_c` (one value each for
     both rotors: Fig. 3 gives two numbers and one qualitative observation, too few for per-
     joint values) from Fig. 3's linear baselines with the 0.54 kg payload.
@@ -635,13 +641,17 @@ def fit_friction(payload_inertia: float, *, constrained: bool = True,
     the best feasible point evaluated is the fit. Then central-difference sensitivities of
     both RMS values to b and F_c and the singular values of the log-residual Jacobian. The
     encoders make S rough at the 0.1 level on scales below about 0.005 in b or F_c, so the
-    refinement stops there.
+    refinement stops there. `targets` replaces Fig. 3's {"backstepping": 5.0,
+    "pid_tuned": 8.2} (e.g. the other RMS reading, times sqrt 2); `sensitivity=False` skips
+    the sensitivities.
     """
     from scipy.optimize import minimize
 
     t0 = time.perf_counter()
     if grid is None:
         grid = friction_grid(payload_inertia, trials=trials, **cfg)
+    if targets is not None:
+        grid = [_point(g["b"], g["fc"], g["rms"], targets) for g in grid]
     names = BASELINE_NAMES if constrained else BASELINE_NAMES[:2]
     feasible = [g for g in grid if _feasible(g, constrained)]
     start = min(feasible or grid, key=lambda g: (g["objective"], g["b"], g["fc"]))
@@ -653,7 +663,7 @@ def fit_friction(payload_inertia: float, *, constrained: bool = True,
         if b < 0 or fc < 0:
             return 1e3 + 10 * (abs(min(b, 0)) + abs(min(fc, 0)))
         pt = _point(b, fc, baseline_rms(b, fc, payload_inertia, trials=trials, names=names,
-                                        **cfg))
+                                        **cfg), targets)
         ok = _feasible(pt, constrained)
         evaluations.append({"b": b, "fc": fc, "objective": pt["objective"], "feasible": ok})
         if ok and pt["objective"] < best["objective"]:
@@ -673,7 +683,8 @@ def fit_friction(payload_inertia: float, *, constrained: bool = True,
                                 "xatol": 5e-3, "fatol": 1e-2})
         refinement.update(nelder_mead=str(res.message), evaluations=evaluations)
     b, fc = best["b"], best["fc"]
-    sens = _sensitivity(b, fc, payload_inertia, trials, best["rms"], **cfg)
+    sens = (_sensitivity(b, fc, payload_inertia, trials, best["rms"], **cfg) if sensitivity
+            else {})
     doc = (fit_friction.__doc__ or "").split("\n\n")
     return FrictionFit(
         values={"rotor_viscous": b, "rotor_coulomb": fc, "payload_inertia": payload_inertia},
@@ -748,6 +759,7 @@ class Calibration:
     payload_inertia: dict[str, Any]
     friction: FrictionFit
     friction_unconstrained: FrictionFit
+    friction_other_rms_reading: dict[str, Any]
     ziegler_nichols: dict[str, Any]
     filter_sensitivity: list[dict[str, Any]]
     seconds: float
@@ -804,6 +816,16 @@ def calibrate(progress: bool = False, *, trials: int = 3) -> Calibration:
     free = fit_friction(ip, constrained=False, grid=grid, trials=trials)
     say(f"unconstrained fit b = {free.values['rotor_viscous']:.4f}, "
         f"F_c = {free.values['rotor_coulomb']:.4f}, S = {free.objective:.3f}")
+    root2 = math.sqrt(2.0)
+    other = {}
+    for name, flag in (("constrained", True), ("unconstrained", False)):
+        f = fit_friction(ip, constrained=flag, grid=grid, trials=trials, refine=False,
+                         sensitivity=False,
+                         targets={k: v * root2 for k, v in FIG3_TARGETS.items()})
+        other[name] = {"grid_best": f.values, "residuals": f.residuals,
+                       "objective": f.objective}
+    other["note"] = ("Fig. 3's RMS read as the mean over 2N samples (ours / sqrt 2): targets "
+                     "7.07 and 11.6 deg in our reading; grid only, no refinement")
     values = dict(fit.values)
     plant = {"rotor_viscous": values["rotor_viscous"], "rotor_coulomb": values["rotor_coulomb"],
              "payload_inertia": ip}
@@ -813,7 +835,7 @@ def calibrate(progress: bool = False, *, trials: int = 3) -> Calibration:
         {"rotor_viscous": b, **{k: v for k, v in ziegler_nichols(
             {"rotor_viscous": b}, 0, "linear").to_dict().items() if k in ("ku", "pu")}}
         for b in (0.01, 0.1, 0.3, 1.0, 3.0)]
-    point_mass = [ziegler_nichols({"rotor_viscous": values["rotor_viscous"]}, j, "linear",
+    point_mass = [ziegler_nichols({**plant, "payload_inertia": 0.0}, j, "linear",
                                   payload=PAYLOAD_KG).to_dict() for j in (0, 1)]
     at_paper_ku = [{"joint": j + 1, "payload_kg": p,
                     **damping_at(plant, j, ku, payload=p)}
@@ -843,5 +865,6 @@ def calibrate(progress: bool = False, *, trials: int = 3) -> Calibration:
     ]
     say("done")
     return Calibration(values=values, payload_inertia=ip_report, friction=fit,
-                       friction_unconstrained=free, ziegler_nichols=zn,
+                       friction_unconstrained=free, friction_other_rms_reading=other,
+                       ziegler_nichols=zn,
                        filter_sensitivity=filt, seconds=time.perf_counter() - t0, notes=notes)
