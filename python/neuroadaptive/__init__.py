@@ -5,7 +5,7 @@ reproducing Richert, Masaud and Macnab, "Discrete-time weight updates in neural-
 control", with a thin Python layer for experiments.
 """
 
-from neuroadaptive import paper, stability
+from neuroadaptive import calibration, paper, stability
 from neuroadaptive._core import (
     UPDATE_RULES,
     Cmac,
@@ -36,6 +36,7 @@ __all__ = [
     "SweepTable",
     "VelocityFilter",
     "__version__",
+    "calibration",
     "paper",
     "run",
     "run_many",

@@ -34,6 +34,20 @@ PID_PRESETS = ("tuned", "pretuned")
 
 Pair = tuple[float, float]
 
+#: The plant parameters the paper does not give, identified by `neuroadaptive.calibration`
+#: from the paper's own measurements; they are `ExperimentConfig`'s defaults. Rotor viscous
+#: friction b (N m s/rad) and Coulomb level F_c (N m, smooth F_c tanh(phi' / 0.05)), the same
+#: for both rotors, fitted to Fig. 3 (backstepping 5.0 deg, tuned PID 8.2 deg) subject to the
+#: pretuned PID diverging; the payload inertia about its centre (kg m^2) solved from section
+#: 4.1's 2.0 Hz locked-rotor frequency. The fit leaves large residuals (1.47 deg against 5.0,
+#: 4.77 against 8.2): no friction matches all three Fig. 3 observations. Reproduce with
+#:     python -c "import neuroadaptive.calibration as c; print(c.calibrate(progress=True).values)"
+CALIBRATED_PLANT: dict[str, float] = {
+    "rotor_viscous": 0.0796875,
+    "rotor_coulomb": 0.0708984375,
+    "payload_inertia": 0.026615722412651133,
+}
+
 
 def _pair(name: str, value: float | Sequence[float]) -> Pair:
     """One value for both joints, or a pair; finite floats."""
@@ -54,9 +68,8 @@ class ExperimentConfig:
     """Every parameter of a closed-loop experiment (SI units unless the name says deg).
 
     Defaults are the paper's experiment 4 (Table 5: 50 Hz, delta rule, m = 400) with the
-    constants of section 4.4 as stated. Parameters the paper does not give (friction, payload
-    inertia) carry provisional defaults, named in their comments. Make variants with
-    `cfg.replace(**changes)`.
+    constants of section 4.4 as stated, on the calibrated plant (`CALIBRATED_PLANT`: the
+    parameters the paper does not give). Make variants with `cfg.replace(**changes)`.
     """
 
     # --- the network (section 4.4, Table 5) ---
@@ -90,10 +103,13 @@ class ExperimentConfig:
     plant: str = "flexible"  # or "rigid"
     payload: float = 0.54
     payload_distance: float = 0.175
-    payload_inertia: float = 0.0  # about its centre; the paper gives none (NOTES #1)
+    # payload inertia about its centre; not given by the paper: calibrated (CALIBRATED_PLANT);
+    # ignored when payload == 0 (no payload, no payload inertia)
+    payload_inertia: float = CALIBRATED_PLANT["payload_inertia"]
     stiffness: Pair = (4.0, 4.0)
-    rotor_viscous: Pair = (0.0, 0.0)  # not given by the paper (NOTES #5): provisional
-    rotor_coulomb: Pair = (0.0, 0.0)  # not given by the paper (NOTES #5): provisional
+    # rotor friction, not given by the paper (NOTES 5): calibrated (CALIBRATED_PLANT)
+    rotor_viscous: Pair = (CALIBRATED_PLANT["rotor_viscous"],) * 2
+    rotor_coulomb: Pair = (CALIBRATED_PLANT["rotor_coulomb"],) * 2
     coulomb_width: float = 0.05  # rad/s, width of the smooth Coulomb model
     link_viscous: Pair = (0.0, 0.0)
     plant_substeps: int = 1
@@ -186,7 +202,8 @@ class ExperimentConfig:
         """The plant of this configuration."""
         common = dict(
             payload=self.payload, payload_distance=self.payload_distance,
-            payload_inertia=self.payload_inertia, rotor_viscous=self.rotor_viscous,
+            payload_inertia=self.payload_inertia if self.payload > 0 else 0.0,
+            rotor_viscous=self.rotor_viscous,
             rotor_coulomb=self.rotor_coulomb, coulomb_width=self.coulomb_width,
             link_viscous=self.link_viscous,
         )

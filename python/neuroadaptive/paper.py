@@ -17,6 +17,7 @@ from neuroadaptive._tables import (
     TABLE4,
     TABLE5,
 )
+from neuroadaptive.experiment import CALIBRATED_PLANT as _CALIBRATED
 from neuroadaptive.experiment import ExperimentConfig
 
 __all__ = ["CONTROLLER", "FIG3", "PLATFORM", "TABLE1", "TABLE2", "TABLE3", "TABLE4", "TABLE5",
@@ -25,12 +26,24 @@ __all__ = ["CONTROLLER", "FIG3", "PLATFORM", "TABLE1", "TABLE2", "TABLE3", "TABL
 
 #: The plant parameters the paper does not give, as calibrated (`neuroadaptive.calibration`);
 #: they are `ExperimentConfig`'s defaults, so every preset runs on the calibrated plant.
-CALIBRATED_FIELDS = ("rotor_viscous", "rotor_coulomb", "payload_inertia")
-CALIBRATED_PLANT = {k: getattr(ExperimentConfig(), k) for k in CALIBRATED_FIELDS}
+CALIBRATED_PLANT = {k: (v, v) if k.startswith("rotor_") else v
+                    for k, v in _CALIBRATED.items()}
 CALIBRATION_NOTE = (
-    "Provisional: the paper gives no rotor friction and no payload inertia; the values below "
-    "are ExperimentConfig's defaults until the calibration lands."
+    "The paper gives no rotor friction and no payload inertia; `neuroadaptive.calibration` "
+    "identifies them from the paper's own measurements of the real robot. Payload inertia: "
+    "solved from section 4.1's 2.0 Hz second locked-rotor frequency with the payload (a point "
+    "mass gives 3.03 Hz); it then predicts 0.489 Hz for the first (paper 0.5). Rotor friction "
+    "b phi' + F_c tanh(phi'/0.05), one value for both rotors: a 6x6 grid and Nelder-Mead on "
+    "the squared log-ratios of Fig. 3's two RMS values (backstepping 5.0 deg, tuned PID "
+    "8.2 deg, each over three trials), subject to the pretuned PID diverging (Fig. 3). The "
+    "fit leaves large residuals: 1.47 deg against 5.0 and 4.77 against 8.2. Without the "
+    "divergence constraint b = 0.46, F_c = 0.20 gives 4.05 and 9.59 deg, but then the "
+    "pretuned PID is stable: no friction matches all three observations. Table 2's "
+    "Ziegler-Nichols experiment on the model gives Ku = K = 4 N m/rad for both joints "
+    "(paper 0.875 and 3) with Pu within 10 % of the paper's; neither a transport delay nor "
+    "an actuator lag explains the paper's Ku, so none is added."
 )
+
 
 #: Fig. 3's linear baselines.
 BASELINES = ("backstepping", "pid_tuned", "pid_pretuned")
