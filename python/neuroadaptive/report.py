@@ -411,8 +411,9 @@ def claims(data: dict[str, Any], baselines: dict[str, Result]) -> list[str]:
     out.append("PID tuned without payload is unstable with it: "
                + ("reproduced" if pre.diverged else "NOT reproduced (it stays stable)") + ".")
     tuned = baselines["pid_tuned"]
-    out.append(f"PID tuned with payload, 8.2 deg: ours {_fmt(_first(tuned))} deg "
-               + ("(diverged)" if tuned.diverged else "") + ".")
+    out.append(f"PID tuned with payload, 8.2 deg: ours {_fmt(_first(tuned))} deg on the first "
+               "trial" + (" (then diverged)" if tuned.diverged else "")
+               + " (a calibration target).")
     exps = {(e["id"], e["variant"]): e for e in data["experiments"]}
     for v in VARIANTS:
         e1, e2, e3, e4 = (exps.get((n, v)) for n in (1, 2, 3, 4))
@@ -448,8 +449,16 @@ def _first(res: Result) -> float | None:
     return float(res.rms_deg[0]) if res.rms_deg.size else None
 
 
+#: Relative RMS differences below this are not counted as an improvement (trial-to-trial
+#: variation of a settled run is of this order).
+CLEAR_DIFFERENCE = 0.03
+
+
 def _compare(better: float | None, worse: float | None) -> str:
     if better is None or worse is None:
         return "cannot compare (a run diverged)"
-    verdict = "reproduced" if better < worse else "NOT reproduced"
+    if abs(worse - better) < CLEAR_DIFFERENCE * max(better, worse):
+        verdict = f"NOT reproduced (no clear difference: under {CLEAR_DIFFERENCE:.0%})"
+    else:
+        verdict = "reproduced" if better < worse else "NOT reproduced (the opposite)"
     return f"ours {better:.3g} vs {worse:.3g} deg — {verdict}"
