@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from neuroadaptive import _tables, paper, plots, stability
+from neuroadaptive import _tables, calibration, paper, plots, stability
 from neuroadaptive.experiment import ExperimentConfig, Result, run_many, trials_to_converge
 from neuroadaptive.sweep import sweep, tradeoff_figure
 
@@ -162,6 +162,9 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
     log("Table 3: stability analysis (eqs. 24, 27, 41-42)")
     table3 = stability.table3()
 
+    log("Table 2: Ziegler-Nichols on the calibrated plant (linear analysis)")
+    zn = calibration.zn_table(dict(calibration.CALIBRATED), methods=("linear",))
+
     log("Fig. 3: linear baselines, three trials each")
     names = paper.BASELINES
     base_cfgs = [paper.baseline(n, **plant) for n in names]
@@ -187,6 +190,7 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
     tradeoff_figure(table, out / "fig_tradeoff.png")
     figures.append(out / "fig_tradeoff.png")
     data = _results_json(table3, baselines, runs, plant, trials)
+    data["table2_ziegler_nichols"] = zn
     data["tradeoff"] = {"grid": TRADEOFF_GRID, "rows": table.records()}
     data["figures"] = [p.name for p in figures]
     data["wall_time_s"] = time.perf_counter() - t0
@@ -387,7 +391,19 @@ def _plant_section(data: dict[str, Any]) -> list[str]:
              "| parameter | value |", "|---|---|"]
     for k, v in data["config"]["plant"].items():
         lines.append(f"| {k} | {_fmt(v)} |")
-    return lines + [""]
+    lines += ["", "Table 2's Ziegler-Nichols experiment (section 4.2) on the calibrated model: "
+              "proportional control of one link angle, the other rotor held; Ku where the "
+              "closed loop's least-stable pair crosses the imaginary axis, Pu its period.", "",
+              "| joint | payload (kg) | Ku ours (paper) | Pu ours (paper), s |",
+              "|---|---|---|---|"]
+    for r in data.get("table2_ziegler_nichols", []):
+        lines.append(f"| {r['joint']} | {r['payload_kg']:g} | {_fmt(r['Ku'])} "
+                     f"({r['paper_Ku']:g}) | {_fmt(r['Pu_s'])} ({r['paper_Pu_s']:g}) |")
+    return lines + ["", "The model's Ku is the spring stiffness K = 4 N m/rad for both joints, "
+                    "far above Table 2's 0.875 and 3; the periods are close. The real loop had "
+                    "phase lag the reduced model lacks, and neither a transport delay nor a "
+                    "first-order actuator lag fitted to Ku,1 predicts the rest of Table 2 "
+                    "(`neuroadaptive.calibration.actuator_hypothesis`), so none is added.", ""]
 
 
 def claims(data: dict[str, Any], baselines: dict[str, Result]) -> list[str]:
