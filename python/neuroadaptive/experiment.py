@@ -14,7 +14,7 @@ import os
 import sys
 import tempfile
 from collections.abc import Iterable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -470,11 +470,9 @@ def run_many(cfgs: Sequence[ExperimentConfig], trials: int = 150, *, threads: in
     with ThreadPoolExecutor(max_workers=max(1, min(threads, len(cfgs) or 1))) as pool:
         futures = [pool.submit(run, c, trials, progress=False, traces=traces,
                                trace_every=trace_every) for c in cfgs]
-        results = []
-        for i, f in enumerate(futures):
-            results.append(f.result())
-            if progress:
-                sys.stderr.write(f"\rrun_many {i + 1}/{len(cfgs)}")
-        if progress:
-            sys.stderr.write("\n")
+        bar = _Progress(len(futures), f"{len(futures)} runs x {trials} trials", progress)
+        for done, _ in enumerate(as_completed(futures), 1):
+            bar.update(done, None)
+        bar.close()
+        results = [f.result() for f in futures]
     return results
