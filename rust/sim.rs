@@ -3,8 +3,10 @@
 //! back to back with the plant state, the controller state and the weights carried over.
 //!
 //! Per trial: RMS link error, `rms = sqrt(mean over fast samples of e1^2 + e2^2)` with
-//! `e = theta - theta_d` (one reading of "includes the angle error in both links"; the
-//! per-joint RMS is kept too, so the other reading, `rms / sqrt(2)`, can be derived), max
+//! `e = theta - theta_d` the true link angle error before each fast step (not the encoders'
+//! reading, whose quantisation is at most 0.044 deg). It is one reading of "includes the
+//! angle error in both links"; the per-joint RMS is kept too, so the other reading,
+//! `rms / sqrt(2)`, can be derived. Also max
 //! `|e|`, max `|w|`, the fraction of fast steps whose torque saturates, and clamp and
 //! collision counts. Divergence (a non-finite state, `|theta|` beyond a bound, or a trial RMS
 //! above a bound) ends the run and records its time and trial; no NaN reaches a result.
@@ -241,13 +243,14 @@ impl Simulation {
             let info = *self.controller.last();
             if let Some(tr) = trace.as_deref_mut() {
                 if i % tr.every == 0 {
-                    self.record(tr, t, &info.error, &u);
+                    self.record(tr, t, &info.desired, &u);
                 }
             }
-            for (s, e) in sq.iter_mut().zip(info.error.iter()) {
+            let error = self.link_angles() - info.desired;
+            for (s, e) in sq.iter_mut().zip(error.iter()) {
                 *s += e * e;
             }
-            max_e = max_e.max(info.error.amax());
+            max_e = max_e.max(error.amax());
             sat += u64::from(info.saturated);
             collisions += info.collisions as u64;
             samples += u64::from(info.network_sample);
@@ -349,13 +352,22 @@ impl Simulation {
         }
     }
 
-    fn record(&self, tr: &mut Trace, t: f64, error: &Vector2<f64>, u: &Vector2<f64>) {
-        let m = self.state();
-        let theta = [m[0], m[1]];
-        let phi = if m.len() == 8 { [m[4], m[5]] } else { theta };
+    /// The true link angles theta (not the encoders' reading).
+    fn link_angles(&self) -> Vector2<f64> {
+        match &self.state {
+            State::Flexible(x) => Vector2::new(x[0], x[1]),
+            State::Rigid(x) => Vector2::new(x[0], x[1]),
+        }
+    }
+
+    fn record(&self, tr: &mut Trace, t: f64, desired: &Vector2<f64>, u: &Vector2<f64>) {
+        let (theta, phi) = match &self.state {
+            State::Flexible(x) => ([x[0], x[1]], [x[4], x[5]]),
+            State::Rigid(x) => ([x[0], x[1]], [x[0], x[1]]),
+        };
         tr.t.push(t);
         tr.theta.push(theta);
-        tr.theta_d.push([theta[0] - error[0], theta[1] - error[1]]);
+        tr.theta_d.push([desired[0], desired[1]]);
         tr.phi.push(phi);
         tr.u.push([u[0], u[1]]);
         let y = -self.controller.held().to_vector();

@@ -68,8 +68,8 @@ CALIBRATED: dict[str, float] = dict(CALIBRATED_PLANT)
 
 #: Fig. 3's two RMS values (deg, over three trials) on the plant `CALIBRATED`, as the fit
 #: found them; residuals ln(model / paper): backstepping -1.227, tuned PID -0.541.
-CALIBRATED_RMS: dict[str, float] = {"backstepping": 1.465457294593039,
-                                    "pid_tuned": 4.774977685594761}
+CALIBRATED_RMS: dict[str, float] = {"backstepping": 1.4651485307026548,
+                                    "pid_tuned": 4.774802679861907}
 
 FIG3: dict[str, Any] = dict(_tables.FIG3)
 PLATFORM: dict[str, Any] = dict(_tables.PLATFORM)

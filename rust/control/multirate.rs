@@ -189,8 +189,8 @@ pub struct StepInfo {
     pub network_sample: bool,
     /// Layers of this sample that share a cell with another layer (0 between samples).
     pub collisions: usize,
-    /// Link tracking error theta - theta_d.
-    pub error: Vector2<f64>,
+    /// The desired link angles theta_d at this step.
+    pub desired: Vector2<f64>,
 }
 
 /// The CMAC with its learner and scratch, allocated once.
@@ -283,7 +283,7 @@ impl MultirateController {
             saturated: false,
             network_sample: false,
             collisions: 0,
-            error: Vector2::zeros(),
+            desired: Vector2::zeros(),
         };
         Ok(MultirateController {
             cfg,
@@ -362,7 +362,7 @@ impl MultirateController {
         };
         let desired = self.cfg.trajectory.sample(t);
         let mut info = StepInfo {
-            error: m.theta - desired.theta,
+            desired: desired.theta,
             ..self.last
         };
         info.network_sample = false;
