@@ -4,6 +4,7 @@
 //! "Discrete-time weight updates in neural-adaptive control". Equation numbers in the doc
 //! comments refer to that paper.
 
+pub mod bench;
 pub mod cmac;
 pub mod control;
 pub mod error;

@@ -5,7 +5,7 @@ reproducing Richert, Masaud and Macnab, "Discrete-time weight updates in neural-
 control", with a thin Python layer for experiments.
 """
 
-from neuroadaptive import paper, stability
+from neuroadaptive import bench, paper, stability
 from neuroadaptive._core import (
     UPDATE_RULES,
     Cmac,
@@ -34,6 +34,7 @@ __all__ = [
     "Simulation",
     "VelocityFilter",
     "__version__",
+    "bench",
     "paper",
     "run",
     "run_many",

@@ -24,6 +24,12 @@ __all__ = [
     "stability_lyapunov",
     "stability_extremes",
     "stability_ultimate_bounds",
+    "BenchSizing",
+    "bench_largest_layers",
+    "bench_budget_ns",
+    "bench_memory_for",
+    "bench_cycle_ns",
+    "bench_gather_ns",
 ]
 __version__: str
 
@@ -369,3 +375,37 @@ def stability_ultimate_bounds(
     nu: float = 2.0,
     phi_norm: float = 0.1,
 ) -> dict[str, Any] | None: ...
+
+# --- bench (rust/py/bench.rs) ---
+
+@final
+class BenchSizing:
+    """Measured median CMAC cycle times at doubling sizes, extended on demand."""
+
+    def __new__(cls) -> BenchSizing: ...
+    def extend(self, budget_ns: float, batches: int = 7, batch_ns: float = 2e6) -> int: ...
+    def largest_layers(self, budget_ns: float) -> int | None: ...
+    @property
+    def sizes(self) -> list[int]: ...
+    @property
+    def cycle_ns(self) -> list[float]: ...
+    @property
+    def measurements(self) -> int: ...
+    @property
+    def capped(self) -> bool: ...
+
+def bench_largest_layers(
+    sizes: list[int], cycle_ns: list[float], budget_ns: float
+) -> int | None: ...
+def bench_budget_ns(period_s: float, fraction: float) -> float: ...
+def bench_memory_for(layers: int) -> int: ...
+def bench_cycle_ns(
+    layers: int,
+    memory: int | None = None,
+    rule: str = "delta",
+    batches: int = 7,
+    batch_ns: float = 2e6,
+) -> float: ...
+def bench_gather_ns(
+    layers: int, memory: int | None = None, batches: int = 7, batch_ns: float = 2e6
+) -> float: ...

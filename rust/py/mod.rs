@@ -3,6 +3,7 @@
 
 use pyo3::prelude::*;
 
+mod bench;
 mod cmac;
 mod config;
 mod errors;
@@ -14,6 +15,7 @@ mod stability;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    bench::register(m)?;
     cmac::register(m)?;
     plant::register(m)?;
     sim::register(m)?;
