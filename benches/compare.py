@@ -1,0 +1,257 @@
+"""Side-by-side timings, printed as ratios, in one run (issue #6): `python benches/compare.py`.
+
+1. One CMAC network cycle at the paper's size (14 inputs, m = 400, M = 40,000, 6 outputs:
+   index once, the outputs, the delta-rule update, eq. 36):
+   Rust (timed in Rust, `neuroadaptive.bench.cycle_ns`) against the numpy reference CMAC of
+   the tests (`tests/cmac_reference.py`, imported by path) doing the same cycle, and against
+   the same Rust network driven from Python per cycle (`Cmac.output` + `Cmac.delta_update`,
+   which index twice).
+2. The flexible-joint plant over one trial (20 s): the Rust RK4 (`FlexibleJointArm.simulate`,
+   40,000 fixed steps of 0.5 ms, the torque held over each step) against scipy's `solve_ivp`
+   (RK45, rtol 1e-6, atol 1e-9) on the same model (`FlexibleJointArm.derivative`) with the
+   torque as a smooth function of time, and against a Python loop of the same RK4 on that
+   derivative. The torque is smooth (sines), so the held and the continuous torque give
+   trajectories within O(dt) of each other; the final-state difference is printed.
+3. One whole 20 s trial at the paper's settings (experiment 4: 2 kHz, m = 400 at 50 Hz, delta
+   rule, encoders and the velocity filter): `neuroadaptive.run(cfg, trials=1)` against the
+   same closed loop driven from Python (`MultirateController.step`, encoders and
+   `FlexibleJointArm.simulate` once per 0.5 ms step), which shows the per-call overhead.
+
+Every row is the median of several repeats (`COMPARE_REPEATS`, default 5); the `+-` column is
+half the min-max range of the repeats relative to the median: how noisy the machine was.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import neuroadaptive as na
+import numpy as np
+from scipy.integrate import solve_ivp
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def load_reference():
+    """tests/cmac_reference.py, imported by path."""
+    path = ROOT / "tests" / "cmac_reference.py"
+    spec = importlib.util.spec_from_file_location("cmac_reference", path)
+    if spec is None or spec.loader is None:
+        raise SystemExit(f"cannot import {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def timed(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Median seconds of `fn()` over `repeats` calls, and the relative min-max spread."""
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    med = statistics.median(times)
+    return med, (max(times) - min(times)) / med
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+ROWS: list[tuple[str, str, float, float, str]] = []
+
+
+def row(group: str, what: str, seconds: float, spread: float, per: str) -> None:
+    ROWS.append((group, what, seconds, spread, per))
+    print(f"  {what:<66} {fmt(seconds):>9} {per:<10} +-{50 * spread:3.0f} %", flush=True)
+
+
+def fmt(s: float) -> str:
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9)):
+        if s >= scale:
+            return f"{s / scale:.3g} {unit}"
+    return f"{s / 1e-9:.3g} ns"
+
+
+# --- 1. the CMAC cycle -------------------------------------------------------------------
+
+N_IN, M, MEM = 14, 400, 40_000
+LOWER = np.array([-1.0 - 0.1 * i for i in range(N_IN)])
+UPPER = np.array([1.0 + 0.2 * i for i in range(N_IN)])
+ZETA = np.array([0.1, -0.2, 0.3, 0.05, -0.01, 0.2])
+GAMMA, NU = 0.2, 2.0
+
+
+def inputs(n: int) -> np.ndarray:
+    """The bench's wandering inputs x_i = 0.9 sin(0.013 t (1 + 0.1 i)), t = 1..n."""
+    t = np.arange(1, n + 1)[:, None]
+    return 0.9 * np.sin(0.013 * t * (1.0 + 0.1 * np.arange(N_IN))[None, :])
+
+
+def compare_cycle(repeats: int) -> tuple[float, float]:
+    print("1. one CMAC cycle, 14 inputs, m = 400, M = 40,000 (index once, 6 outputs, delta rule)")
+    rust = [na.bench.cycle_ns(M, MEM) * 1e-9 for _ in range(repeats)]
+    rust_s = statistics.median(rust)
+    row("cycle", "Rust, timed in Rust (bench.cycle_ns)", rust_s,
+        (max(rust) - min(rust)) / rust_s, "per cycle")
+
+    ref = load_reference().ReferenceCmac(LOWER, UPPER, 6, M, 10, MEM)
+    xs = inputs(200)
+
+    def numpy_cycles() -> None:
+        for x in xs:
+            cells = ref.cells(x)  # index once
+            _ = ref.c * ref.W[cells].sum(axis=0)  # the six outputs
+            u, counts = np.unique(cells, return_counts=True)  # eq. (36) on the distinct cells
+            ref.W[u] += GAMMA * (np.outer(counts * ref.c, ZETA) - NU * ref.W[u])
+
+    numpy_s, spread = timed(numpy_cycles, repeats)
+    row("cycle", "numpy reference (tests/cmac_reference.py), same cycle", numpy_s / len(xs),
+        spread, "per cycle")
+
+    def numpy_as_tests() -> None:
+        for x in xs:
+            ref.output(x)
+            ref.delta_update(x, ZETA, GAMMA, NU)
+
+    tests_s, spread = timed(numpy_as_tests, repeats)
+    row("cycle", "numpy reference, output(x) + delta_update(x) (indexes twice)",
+        tests_s / len(xs), spread, "per cycle")
+
+    cmac = na.Cmac(LOWER, UPPER, outputs=6, layers=M, memory=MEM)
+    xs2 = inputs(2000)
+
+    def python_driven() -> None:
+        for x in xs2:
+            cmac.output(x)
+            cmac.delta_update(x, ZETA, GAMMA, NU)
+
+    py_s, spread = timed(python_driven, repeats)
+    row("cycle", "Rust from Python, Cmac.output(x) + Cmac.delta_update(x)", py_s / len(xs2),
+        spread, "per cycle")
+    gather_s = statistics.median(na.bench.gather_ns(M, MEM) * 1e-9 for _ in range(repeats))
+    row("cycle", "random gather of 400 rows of 6 (the output sum's memory traffic)", gather_s,
+        0.0, "per gather")
+    print(f"  -> numpy / Rust = {numpy_s / len(xs) / rust_s:.0f}x, "
+          f"Python-driven / Rust = {py_s / len(xs2) / rust_s:.1f}x, "
+          f"cycle / gather = {rust_s / gather_s:.1f}")
+    return rust_s, numpy_s / len(xs)
+
+
+# --- 2. the plant ------------------------------------------------------------------------
+
+DT, STEPS = 5e-4, 40_000
+
+
+def torque(t: np.ndarray | float) -> np.ndarray:
+    """A smooth torque profile within the saturation (N m)."""
+    w = 2 * math.pi / 20.0
+    return np.array([0.3 * np.sin(3 * w * t), -0.2 * np.cos(5 * w * t)])
+
+
+def compare_plant(repeats: int) -> float:
+    print("2. the flexible-joint arm over one 20 s trial (40,000 steps of 0.5 ms)")
+    arm = na.FlexibleJointArm.paper(0.54, rotor_viscous=0.3)
+    x0 = np.zeros(8)
+    held = torque(np.arange(STEPS) * DT).T.copy()  # (STEPS, 2), held over each step
+    rk4_s, spread = timed(lambda: arm.simulate(x0, held, DT), repeats)
+    states = arm.simulate(x0, held, DT)
+    row("plant", "Rust RK4, FlexibleJointArm.simulate (one call)", rk4_s / STEPS, spread,
+        "per step")
+
+    def scipy_run():
+        return solve_ivp(lambda t, x: arm.derivative(x, torque(t)), (0.0, STEPS * DT), x0,
+                         method="RK45", rtol=1e-6, atol=1e-9)
+
+    ivp_s, spread = timed(scipy_run, max(1, repeats // 2))
+    sol = scipy_run()
+    row("plant", f"scipy solve_ivp RK45 on the Rust derivative ({sol.nfev} evaluations)",
+        ivp_s / STEPS, spread, "per 0.5 ms")
+
+    def python_rk4() -> np.ndarray:
+        x = x0.copy()
+        f = arm.derivative
+        for k in range(STEPS):
+            u = held[k]
+            k1 = f(x, u)
+            k2 = f(x + 0.5 * DT * k1, u)
+            k3 = f(x + 0.5 * DT * k2, u)
+            k4 = f(x + DT * k3, u)
+            x = x + DT / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+
+    py_s, spread = timed(python_rk4, max(1, repeats // 2))
+    x_py = python_rk4()
+    row("plant", "the same RK4 as a Python loop on FlexibleJointArm.derivative", py_s / STEPS,
+        spread, "per step")
+    diff_ivp = np.max(np.abs(states[-1] - sol.y[:, -1]))
+    diff_py = np.max(np.abs(states[-1] - x_py))
+    print(f"  -> solve_ivp / RK4 = {ivp_s / rk4_s:.0f}x, Python RK4 / Rust RK4 = "
+          f"{py_s / rk4_s:.0f}x; final state: |RK4 - solve_ivp| = {diff_ivp:.1e} "
+          f"(held vs continuous torque), |RK4 - Python RK4| = {diff_py:.1e}")
+    return rk4_s / STEPS
+
+
+# --- 3. a whole trial --------------------------------------------------------------------
+
+
+def compare_trial(repeats: int) -> float:
+    print("3. one whole 20 s trial, experiment 4 (2 kHz, m = 400 at 50 Hz, delta rule)")
+    cfg = na.paper.experiment(4)
+    na.run(cfg, trials=1)  # warm-up
+    run_s, spread = timed(lambda: na.run(cfg, trials=1), repeats)
+    row("trial", "Rust, neuroadaptive.run(cfg, trials=1)", run_s, spread, "per trial")
+
+    def python_loop() -> None:
+        ctrl = na.MultirateController(cfg.core_config())
+        arm = cfg.build_arm()
+        links = [na.Encoder.paper_link(), na.Encoder.paper_link()]
+        rotors = [na.Encoder.paper_rotor(0), na.Encoder.paper_rotor(1)]
+        dt = 1.0 / cfg.fast_hz
+        x = np.zeros(8)
+        for i in range(cfg.trial_steps):
+            meas = np.array([links[0].quantize(x[0]), links[1].quantize(x[1]),
+                             rotors[0].quantize(x[4]), rotors[1].quantize(x[5])])
+            u = ctrl.step(i * dt, meas)
+            x = arm.simulate(x, u[None, :], dt)[-1]
+
+    loop_s, spread = timed(python_loop, max(1, repeats // 2))
+    row("trial", "Python loop of MultirateController.step + simulate", loop_s, spread,
+        "per trial")
+    print(f"  -> Python-driven / Rust = {loop_s / run_s:.0f}x "
+          f"({(loop_s - run_s) / cfg.trial_steps * 1e6:.1f} us of Python per 0.5 ms step)")
+    return run_s
+
+
+def main() -> None:
+    repeats = int(os.environ.get("COMPARE_REPEATS", "5"))
+    print(f"neuroadaptive {na.__version__}, {cpu_model()}, {os.cpu_count()} CPUs, "
+          f"load average {os.getloadavg()[0]:.2f}, Python {sys.version.split()[0]}, "
+          f"{time.strftime('%Y-%m-%d')}; medians of {repeats} repeats")
+    cycle, numpy_cycle = compare_cycle(repeats)
+    step = compare_plant(repeats)
+    trial = compare_trial(repeats)
+    print("targets:")
+    print(f"  cycle at m = 400 <= 1 us: {fmt(cycle)} ({'met' if cycle <= 1e-6 else 'not met'});"
+          f" >= 100x numpy: {numpy_cycle / cycle:.0f}x "
+          f"({'met' if numpy_cycle / cycle >= 100 else 'not met'})")
+    print(f"  RK4 step <= 200 ns: {fmt(step)} ({'met' if step <= 200e-9 else 'not met'})")
+    print(f"  trial <= 10 ms: {fmt(trial)} ({'met' if trial <= 10e-3 else 'not met'})")
+
+
+if __name__ == "__main__":
+    main()
