@@ -212,7 +212,16 @@ class ExperimentConfig:
         return _core.FlexibleJointArm.paper(stiffness=self.stiffness, **common)
 
     def core_config(self) -> dict[str, Any]:
-        """The flat parameter dict that `_core.Simulation` and `_core.MultirateController` take."""
+        """The flat parameter dict that `_core.Simulation` and `_core.MultirateController` take.
+
+        With `layers="fit"` the memory grows with the fitted layers by the rule the sizing
+        measured, max(memory, 100 m) cells (`neuroadaptive.bench.memory_for`)."""
+        layers = self.resolved_layers()
+        memory = self.memory
+        if self.layers == "fit":
+            from neuroadaptive import bench
+
+            memory = max(memory, bench.memory_for(layers))
         return {
             "arm": self.plant,
             "stiffness_case": self.stiffness_case,
@@ -222,9 +231,9 @@ class ExperimentConfig:
             "pid": self.pid,
             "gains": (self.lambda_, self.g1, self.g2, self.g3),
             "network": self.network and self.controller == "backstepping",
-            "layers": self.resolved_layers(),
+            "layers": layers,
             "quantization": self.quantization,
-            "memory": self.memory,
+            "memory": memory,
             "norm": self.norm,
             "seed": self.seed,
             "period_steps": self.period_steps,
