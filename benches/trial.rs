@@ -1,6 +1,7 @@
 //! One whole 20 s trial of the closed loop at the paper's settings (Table 5, experiment 4:
 //! 2 kHz feedback, a 400-layer CMAC at 50 Hz with the delta rule, encoders and the velocity
-//! filter), and the same trial without the network. Target: at most 10 ms per trial.
+//! filter) on the calibrated plant, and the same trial without the network. Target: at most
+//! 10 ms per trial.
 
 use _core::control::backstepping::{BacksteppingGains, Stiffness};
 use _core::control::multirate::{Arm, ControllerConfig, FastLaw, NetworkConfig};
@@ -16,8 +17,11 @@ use std::hint::black_box;
 use std::time::Duration;
 
 fn paper_trial(network: bool) -> SimConfig {
+    // The calibrated plant (python/neuroadaptive/experiment.py, CALIBRATED_PLANT).
     let mut params = FlexibleJointParams::paper(0.54);
-    params.rotor_friction.viscous = Vector2::new(0.3, 0.3);
+    params.payload.inertia = 0.026615722412651133;
+    params.rotor_friction.viscous = Vector2::new(0.0796875, 0.0796875);
+    params.rotor_friction.coulomb = Vector2::new(0.0708984375, 0.0708984375);
     SimConfig {
         plant: PlantModel::Flexible(FlexibleJointArm::new(params).expect("valid arm")),
         controller: ControllerConfig {
