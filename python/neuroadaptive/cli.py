@@ -327,6 +327,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
+    except BrokenPipeError:  # e.g. `neuroadaptive table3 | head`: the reader left; not an error
+        sys.stderr.close()
+        return 0
     except (ValueError, OSError) as e:
         print(f"neuroadaptive: error: {e}", file=sys.stderr)
         return 2
