@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import math
+import os
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
