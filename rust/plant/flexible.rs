@@ -13,7 +13,7 @@
 //!
 //! State order: `x = [theta1, theta2, theta1', theta2', phi1, phi2, phi1', phi2']`.
 
-use super::links::{Friction, LinkData, LinkInertia, Payload};
+use super::links::{Friction, LinkData, LinkInertia, Payload, TABLE1_ROTOR_INERTIA};
 use super::Plant;
 use crate::error::{require_non_negative, require_positive, Result};
 use nalgebra::{Matrix2, SVector, Vector2};
@@ -51,7 +51,7 @@ impl FlexibleJointParams {
             links: LinkData::paper(),
             payload: Payload::point(payload_kg),
             stiffness: Vector2::new(4.0, 4.0),
-            rotor_inertia: Vector2::new(0.0111, 0.0085),
+            rotor_inertia: Vector2::from(TABLE1_ROTOR_INERTIA),
             rotor_friction: Friction::zero(),
             link_viscous: Vector2::zeros(),
         }

@@ -17,6 +17,9 @@
 use crate::error::{require_non_negative, require_positive, Error, Result};
 use nalgebra::{Matrix2, Vector2};
 
+/// Table 1: the rotors' equivalent inertias `J` after gear reduction (kg m^2).
+pub const TABLE1_ROTOR_INERTIA: [f64; 2] = [0.0111, 0.0085];
+
 /// Table 1's link data (SI units): lengths, centre-of-mass distances from the joint, masses,
 /// and inertias about each link's centre of mass. Only link 1's length enters the dynamics.
 #[derive(Debug, Clone, Copy, PartialEq)]

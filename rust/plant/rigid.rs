@@ -11,7 +11,7 @@
 //!
 //! State order: `x = [theta1, theta2, theta1', theta2']`.
 
-use super::links::{Friction, LinkData, LinkInertia, Payload};
+use super::links::{Friction, LinkData, LinkInertia, Payload, TABLE1_ROTOR_INERTIA};
 use super::Plant;
 use crate::error::{require_non_negative, Result};
 use nalgebra::{Matrix2, SVector, Vector2};
@@ -45,7 +45,7 @@ impl RigidArmParams {
         RigidArmParams {
             links: LinkData::paper(),
             payload: Payload::point(payload_kg),
-            rotor_inertia: Vector2::new(0.0111, 0.0085),
+            rotor_inertia: Vector2::from(TABLE1_ROTOR_INERTIA),
             rotor_friction: Friction::zero(),
             link_viscous: Vector2::zeros(),
         }
