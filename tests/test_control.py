@@ -174,3 +174,13 @@ def test_controller_rejects_bad_measurements() -> None:
         ctrl.step(0.0, np.array([np.nan, 0.0, 0.0, 0.0]))
     u = ctrl.step(0.0, np.zeros(4))
     assert u.shape == (2,) and ctrl.sampled and ctrl.steps == 1
+
+
+def test_rigid_arm_closed_loop_learns_with_eq4() -> None:
+    # Eq. (4) on the rigid arm, u = u_k - G z, with the CMAC's two outputs learning u_k.
+    cfg = na.ExperimentConfig(plant="rigid", learn=(True, True), nu=1e-3)
+    res = na.run(cfg, trials=10)
+    assert not res.diverged
+    assert res.rms_deg[-1] < 0.7 * res.rms_deg[0]
+    with pytest.raises(ValueError, match="learn"):
+        na.ExperimentConfig(plant="rigid")  # six learning flags for a two-output network
