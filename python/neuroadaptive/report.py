@@ -88,6 +88,7 @@ class Run:
     variant: str
     config: ExperimentConfig
     changes: tuple[Change, ...]
+    group: str = "table5"  # "table5", "hz25" or "gamma" (the reading of "the same gamma")
     result: Result | None = None
 
 
@@ -127,8 +128,27 @@ def plan(trials: int, experiments: Sequence[int] | None = None,
                                                     layers=layers, name=f"25 Hz {update}")
         for v in VARIANTS:
             cfg, ch = variant(base, v)
-            runs.append(Run(f"25hz-{update}-{v}", None, v, cfg, ch))
+            runs.append(Run(f"25hz-{update}-{v}", None, v, cfg, ch, group="hz25"))
+    # NOTES "integrated update": does "the same gamma" (section 4.5) mean the same constant in
+    # eq. (12) (gamma = 0.2, so h gamma per update) or the same step per update (gamma / h)?
+    # Experiment 1's learning variant uses gamma / h; this run keeps gamma = 0.2.
+    if 1 in _parse_experiments(experiments):
+        cfg, ch = variant(paper.experiment(1, **plant), "learning")
+        ch = tuple(c for c in ch if c.field != "gamma")
+        cfg = cfg.replace(gamma=paper.CONTROLLER["gamma"],
+                          name="experiment 1 (learning, gamma = 0.2 in eq. 12)")
+        runs.append(Run("exp1-learning-same-gamma", 1, "learning", cfg, ch, group="gamma"))
     return runs
+
+
+def trials_to_halve(rms: Sequence[float] | np.ndarray) -> int | None:
+    """The first trial (1-based) whose RMS is at or below the midpoint between the first
+    trial's RMS and the run's best: a learning speed that drift after the best cannot hide.
+    None for an empty run or one that never improves."""
+    r = np.asarray(rms, dtype=float)
+    if not r.size or not np.all(np.isfinite(r)) or r.min() >= r[0]:
+        return None
+    return int(np.flatnonzero(r <= 0.5 * (r[0] + r.min()))[0] + 1)
 
 
 def _trace_trials(trials: int) -> list[int]:
@@ -208,7 +228,8 @@ def _figures(out: Path, baselines: dict[str, Result], runs: list[Run], trials: i
     def group(freq: float) -> list[tuple[str, Result]]:
         return [(f"exp {r.experiment} {r.config.update} m={r.config.layers} ({r.variant})",
                  r.result) for r in runs
-                if r.experiment and r.config.frequency_hz == freq and r.result is not None]
+                if r.group == "table5" and r.config.frequency_hz == freq
+                and r.result is not None]
 
     groups = [(f"{f:g} Hz", group(f)) for f in (100.0, 50.0) if group(f)]
     if groups:
@@ -226,10 +247,10 @@ def _figures(out: Path, baselines: dict[str, Result], runs: list[Run], trials: i
         figs.append(plots.summary(rows, out / "fig7_summary.png"))
     trial = min(99, trials - 1)
     track = [(f"exp {r.experiment} ({r.variant})", r.result) for r in runs
-             if r.experiment in (3, 4) and r.result is not None]
+             if r.group == "table5" and r.experiment in (3, 4) and r.result is not None]
     if track:
         figs.append(plots.tracking(track, out / "fig8_tracking.png", trial))
-    hz25 = [(r.config.name, r.result) for r in runs if r.experiment is None and r.result]
+    hz25 = [(r.config.name, r.result) for r in runs if r.group == "hz25" and r.result]
     if hz25:
         figs.append(plots.rms_per_trial([("25 Hz", hz25)], out / "fig_25hz.png"))
     return figs
@@ -252,6 +273,7 @@ def _run_entry(r: Run) -> dict[str, Any]:
         "max_weight": res.max_weight.tolist(), "saturation": res.saturation.tolist(),
         "final_rms_deg": _final(res),
         "trials_to_converge": None if res.diverged else trials_to_converge(res.rms_deg),
+        "trials_to_halve": trials_to_halve(res.rms_deg),
         "diverged": res.diverged,
         "diverged_at": list(res.diverged_at) if res.diverged_at else None,
         "divergence_reason": res.divergence_reason,
@@ -269,8 +291,9 @@ def _results_json(table3: dict[str, Any], baselines: dict[str, Result], runs: li
                              "diverged_at": list(res.diverged_at) if res.diverged_at else None,
                              "config": res.config.to_dict()}
                       for name, res in baselines.items()},
-        "experiments": [_run_entry(r) for r in runs if r.experiment is not None],
-        "hz25": [_run_entry(r) for r in runs if r.experiment is None],
+        "experiments": [_run_entry(r) for r in runs if r.group == "table5"],
+        "hz25": [_run_entry(r) for r in runs if r.group == "hz25"],
+        "gamma_reading": _gamma_reading(runs),
         "table3": table3,
         "config": {"trials": trials, "plant": plant,
                    "calibration": paper.CALIBRATION_NOTE,
@@ -291,6 +314,36 @@ def load(path: str | os.PathLike[str]) -> dict[str, Any]:
     for e in data.get("experiments", []) + data.get("hz25", []):
         e["loaded"] = Result.from_summary(e["result"])
     return data
+
+
+def _gamma_reading(runs: list[Run]) -> list[dict[str, Any]]:
+    """Experiments 1 (integrated) and 2 (delta) at 100 Hz in the learning variant, and
+    experiment 1 with gamma = 0.2 kept in eq. (12): which reading of "the same gamma" gives
+    the paper's 50 versus 120 trials. Speed: the trials to reach a common level, halfway
+    between the first trial's RMS and the best RMS any of the three reached."""
+    picks = {"exp2-learning": "delta rule (36), gamma = 0.2",
+             "exp1-learning": "eq. (12) by Simpson, gamma / h = 20 (same step per update)",
+             "exp1-learning-same-gamma": "eq. (12) by Simpson, gamma = 0.2 (same constant)"}
+    chosen = [r for r in runs if r.key in picks and r.result is not None
+              and r.result.rms_deg.size]
+    if not chosen:
+        return []
+    start = max(float(r.result.rms_deg[0]) for r in chosen if r.result is not None)
+    best = min(float(r.result.rms_deg.min()) for r in chosen if r.result is not None)
+    level = 0.5 * (start + best)
+    out = []
+    for r in chosen:
+        res = r.result
+        assert res is not None
+        below = np.flatnonzero(res.rms_deg <= level)
+        out.append({"key": r.key, "reading": picks[r.key], "gamma": r.config.gamma,
+                    "level_deg": level,
+                    "trials_to_level": int(below[0] + 1) if below.size else None,
+                    "trials_to_halve": trials_to_halve(res.rms_deg),
+                    "trials_to_converge": None if res.diverged
+                    else trials_to_converge(res.rms_deg),
+                    "final_rms_deg": _final(res), "rms_deg": res.rms_deg.tolist()})
+    return out
 
 
 def _fmt(v: Any, spec: str = ".3g") -> str:
@@ -346,6 +399,19 @@ def _markdown(data: dict[str, Any], runs: list[Run], baselines: dict[str, Result
     for e in data["hz25"]:
         lines.append(f"| {e['update']} | {e['layers']} | {e['variant']} | "
                      f"{_fmt(e['final_rms_deg'])} | {_at(e)} |")
+    lines += ["", "### The reading of \"the same gamma\" (section 4.5, NOTES)", "",
+              "The paper compares the delta rule with eq. (12) integrated 'when using the same "
+              "adaptation rate constant gamma' and reports 50 against 120 trials at 100 Hz. "
+              "Eq. (36) has no h, eq. (12) integrated over h does, so the two readings differ by "
+              "h = 0.01 per update. Learning speed: the trials each run needs to reach a common "
+              "level, halfway between the first trial's RMS and the best any of them reached"
+              + (f" ({data['gamma_reading'][0]['level_deg']:.3g} deg)"
+                 if data["gamma_reading"] else "") + ":", "",
+              "| run | gamma | trials to the level | trials to converge | final RMS (deg) |",
+              "|---|---|---|---|---|"]
+    for g in data["gamma_reading"]:
+        lines.append(f"| {g['reading']} | {g['gamma']:g} | {_fmt(g['trials_to_level'])} | "
+                     f"{_fmt(g['trials_to_converge'])} | {_fmt(g['final_rms_deg'])} |")
     lines += ["", "## Configuration", "",
               "Constants as the paper states them (section 4.4): Lambda = G_i = 1, gamma = 0.2, "
               "nu = 2, ||phi|| <= 0.1, q = 10, 40,000 cells, 14 inputs (Table 4 ranges), "
@@ -452,6 +518,15 @@ def claims(data: dict[str, Any], baselines: dict[str, Result]) -> list[str]:
                    f"ours {_fmt(c2)} vs {_fmt(c1)}"
                    + (" — reproduced" if c1 is not None and c2 is not None and c2 < c1 else
                       " — NOT reproduced") + ".")
+    g = {e["key"]: e for e in data.get("gamma_reading", [])}
+    if {"exp1-learning", "exp2-learning", "exp1-learning-same-gamma"} <= set(g):
+        d, step, const = (g[k]["trials_to_level"] for k in
+                          ("exp2-learning", "exp1-learning", "exp1-learning-same-gamma"))
+        out.append("'The same gamma' (delta 50 trials, integrated 120: a ratio of 2.4): with "
+                   f"the same step per update the integrated rule needs {_fmt(step)} trials "
+                   f"against the delta rule's {_fmt(d)}; with the same constant in eq. (12) "
+                   f"it needs {_fmt(const) if const else 'more than the run'}"
+                   " — neither reading gives the paper's ratio, NOT reproduced.")
     hz = data["hz25"]
     if hz:
         failed = [e for e in hz if e["diverged"] or (e["final_rms_deg"] or 0) > 5.0]
