@@ -522,11 +522,16 @@ def claims(data: dict[str, Any], baselines: dict[str, Result]) -> list[str]:
     if {"exp1-learning", "exp2-learning", "exp1-learning-same-gamma"} <= set(g):
         d, step, const = (g[k]["trials_to_level"] for k in
                           ("exp2-learning", "exp1-learning", "exp1-learning-same-gamma"))
+        def near(t: int | None) -> bool:  # within a factor 1.5 of the paper's 120 / 50 = 2.4
+            return d is not None and t is not None and 1.6 <= t / d <= 3.6
+
+        match = [name for name, t in (("same step", step), ("same constant", const)) if near(t)]
         out.append("'The same gamma' (delta 50 trials, integrated 120: a ratio of 2.4): with "
                    f"the same step per update the integrated rule needs {_fmt(step)} trials "
                    f"against the delta rule's {_fmt(d)}; with the same constant in eq. (12) "
-                   f"it needs {_fmt(const) if const else 'more than the run'}"
-                   " — neither reading gives the paper's ratio, NOT reproduced.")
+                   f"it needs {_fmt(const) if const else 'more than the run'} — "
+                   + (f"reproduced by the {match[0]} reading." if match else
+                      "neither reading gives the paper's ratio, NOT reproduced."))
     hz = data["hz25"]
     if hz:
         failed = [e for e in hz if e["diverged"] or (e["final_rms_deg"] or 0) > 5.0]
