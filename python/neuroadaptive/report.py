@@ -346,9 +346,9 @@ def _gamma_reading(runs: list[Run]) -> list[dict[str, Any]]:
     return out
 
 
-def _fmt(v: Any, spec: str = ".3g") -> str:
+def _fmt(v: Any, spec: str = ".3g", none: str = "—") -> str:
     if v is None:
-        return "—"
+        return none
     if isinstance(v, float):
         return format(v, spec)
     return str(v)
@@ -507,15 +507,16 @@ def claims(data: dict[str, Any], baselines: dict[str, Result]) -> list[str]:
                    and e["final_rms_deg"] < 0.8 * e["rms_deg"][0]]
         out.append(f"[{v}] The network reduces the error (final RMS below 80 % of the first "
                    f"trial's): experiments {learned or 'none'}.")
-        out.append(f"[{v}] Delta rule better than integration at 100 Hz (1.18 vs 1.36 deg): "
-                   + _compare(f[2], f[1]) + ".")
-        out.append(f"[{v}] Slowing to 50 Hz and doubling m improves the delta rule (0.871 vs "
-                   "1.18 deg): " + _compare(f[4], f[2]) + ".")
-        out.append(f"[{v}] Integration gets worse at 50 Hz (1.63 vs 1.36 deg): "
-                   + _compare(f[1], f[3]) + ".")
+        out.append(f"[{v}] Delta rule better than integration at 100 Hz (exp 2 1.18 vs exp 1 "
+                   "1.36 deg): " + _compare(f[2], f[1]) + ".")
+        out.append(f"[{v}] Slowing to 50 Hz and doubling m improves the delta rule (exp 4 0.871 "
+                   "vs exp 2 1.18 deg): " + _compare(f[4], f[2]) + ".")
+        out.append(f"[{v}] Integration gets worse at 50 Hz (exp 1 1.36 at 100 Hz vs exp 3 1.63 "
+                   "deg at 50 Hz): " + _compare(f[1], f[3]) + ".")
         c1, c2 = e1["trials_to_converge"], e2["trials_to_converge"]
-        out.append(f"[{v}] At 100 Hz the delta rule converges in fewer trials (50 vs 120): "
-                   f"ours {_fmt(c2)} vs {_fmt(c1)}"
+        out.append(f"[{v}] At 100 Hz the delta rule converges in fewer trials (exp 2 50 vs "
+                   f"exp 1 120): ours {_fmt(c2, none='not converged')} vs "
+                   f"{_fmt(c1, none='not converged')}"
                    + (" — reproduced" if c1 is not None and c2 is not None and c2 < c1 else
                       " — NOT reproduced") + ".")
     g = {e["key"]: e for e in data.get("gamma_reading", [])}
