@@ -1,0 +1,149 @@
+//! The per-step paths allocate nothing: one CMAC cycle (index, output, delta and integrated
+//! updates), one RK4 step, one multirate controller step and a whole simulated trial, counted
+//! by a global allocator that tallies every allocation made on this test's thread.
+
+use _core::cmac::{Cmac, CmacConfig};
+use _core::control::backstepping::{BacksteppingGains, Stiffness};
+use _core::control::multirate::{
+    Arm, ControllerConfig, FastLaw, Measurement, MultirateController, NetworkConfig,
+};
+use _core::learn::{Learner, UpdateRule};
+use _core::plant::{rk4_step, FlexibleJointArm, FlexibleJointParams};
+use _core::sensors::ArmEncoders;
+use _core::sim::{DivergenceBounds, PlantModel, Sensing, SimConfig, Simulation};
+use _core::trajectory::Sinusoid;
+use nalgebra::{SVector, Vector2};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::f64::consts::PI;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|a| a.set(a.get() + 1));
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made on this thread while `f` runs.
+fn allocations(f: impl FnOnce()) -> u64 {
+    let before = ALLOCATIONS.with(|a| a.get());
+    f();
+    ALLOCATIONS.with(|a| a.get()) - before
+}
+
+fn network(rule: UpdateRule) -> NetworkConfig {
+    NetworkConfig {
+        layers: 400,
+        quantization: 10,
+        memory: 40_000,
+        norm: 0.1,
+        seed: 0,
+        period_steps: 40,
+        rule,
+        gamma: 0.2,
+        nu: 2.0,
+        learn: vec![true; 6],
+    }
+}
+
+fn controller(rule: UpdateRule) -> ControllerConfig {
+    ControllerConfig {
+        arm: Arm::Flexible(Stiffness::Identical),
+        fast_dt: 0.0005,
+        law: FastLaw::Backstepping(BacksteppingGains::paper()),
+        network: Some(network(rule)),
+        trajectory: Sinusoid::paper(),
+        filter: (25.0 * PI, 0.707),
+        u_max: 1.0,
+    }
+}
+
+fn arm() -> FlexibleJointArm {
+    let mut p = FlexibleJointParams::paper(0.54);
+    p.rotor_friction.viscous = Vector2::new(0.08, 0.08);
+    p.rotor_friction.coulomb = Vector2::new(0.07, 0.07);
+    FlexibleJointArm::new(p).expect("valid arm")
+}
+
+#[test]
+fn a_cmac_cycle_allocates_nothing() {
+    let (lower, upper) = (vec![-1.0; 14], vec![1.0; 14]);
+    let mut cmac = Cmac::new(CmacConfig::paper(lower, upper)).expect("valid CMAC");
+    let mut active = cmac.active_cells();
+    let mut out = vec![0.0; 6];
+    let zeta = [0.1, -0.2, 0.3, 0.0, 0.5, -0.6];
+    let learn = [true; 6];
+    for rule in [
+        UpdateRule::Delta,
+        UpdateRule::Trapezoid,
+        UpdateRule::Simpson,
+    ] {
+        let mut learner = Learner::new(rule, &cmac);
+        let n = allocations(|| {
+            for k in 0..50 {
+                let x: [f64; 14] = std::array::from_fn(|i| ((k * 14 + i) as f64 * 0.37).sin());
+                cmac.index(&x, &mut active).expect("valid input");
+                cmac.output(&active, &mut out).expect("valid output");
+                learner
+                    .update(&mut cmac, &active, &zeta, 0.2, 2.0, 0.02, &learn)
+                    .expect("valid update");
+            }
+        });
+        assert_eq!(n, 0, "{rule:?}");
+    }
+}
+
+#[test]
+fn an_rk4_step_and_a_controller_step_allocate_nothing() {
+    let arm = arm();
+    let mut ctrl = MultirateController::new(controller(UpdateRule::Delta)).expect("valid");
+    let mut x = SVector::<f64, 8>::zeros();
+    let n = allocations(|| {
+        for i in 0..400 {
+            let m = Measurement {
+                theta: Vector2::new(x[0], x[1]),
+                phi: Vector2::new(x[4], x[5]),
+                velocities: None,
+            };
+            let u = ctrl.step(i as f64 * 0.0005, &m).expect("finite");
+            x = rk4_step(&arm, &x, &u, 0.0005);
+        }
+    });
+    assert_eq!(n, 0);
+    assert!(ctrl.cmac().expect("network").max_abs_weight() > 0.0);
+}
+
+#[test]
+fn a_whole_trial_allocates_nothing() {
+    let cfg = SimConfig {
+        plant: PlantModel::Flexible(arm()),
+        controller: controller(UpdateRule::Simpson),
+        plant_substeps: 1,
+        sensing: Sensing::Encoders(ArmEncoders::paper()),
+        trial_steps: 4000,
+        bounds: DivergenceBounds {
+            theta_max: PI,
+            rms_max: PI,
+        },
+    };
+    let mut sim = Simulation::new(cfg).expect("valid");
+    let n = allocations(|| {
+        let m = sim.run_trial(None).expect("runs").expect("no divergence");
+        assert!(m.rms.is_finite() && m.network_samples == 100);
+    });
+    assert_eq!(n, 0);
+}
