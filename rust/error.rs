@@ -91,6 +91,19 @@ pub fn require_positive(name: &'static str, value: f64) -> Result<f64> {
     }
 }
 
+/// Checks that `len` (of argument `name`) equals `expected`, the size called `what`
+/// (e.g. `"outputs"`).
+pub fn require_len(name: &'static str, len: usize, what: &str, expected: usize) -> Result<()> {
+    if len == expected {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            name,
+            format!("must have length {what} = {expected}, got {len}"),
+        ))
+    }
+}
+
 /// Checks that every entry of `values` is finite.
 pub fn require_all_finite(name: &'static str, values: &[f64]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {

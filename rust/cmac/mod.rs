@@ -24,7 +24,9 @@ mod rows;
 
 pub use active::ActiveCells;
 
-use crate::error::{require_all_finite, require_non_negative, require_positive, Error, Result};
+use crate::error::{
+    require_all_finite, require_len, require_non_negative, require_positive, Error, Result,
+};
 
 /// Largest number of inputs accepted.
 pub const MAX_INPUTS: usize = 1 << 16;
@@ -361,16 +363,7 @@ impl Cmac {
     }
 
     fn check_input(&self, name: &'static str, x: &[f64]) -> Result<()> {
-        if x.len() != self.inputs() {
-            return Err(Error::invalid(
-                name,
-                format!(
-                    "must have length inputs = {}, got {}",
-                    self.inputs(),
-                    x.len()
-                ),
-            ));
-        }
+        require_len(name, x.len(), "inputs", self.inputs())?;
         require_all_finite(name, x)
     }
 
@@ -463,16 +456,7 @@ impl Cmac {
     /// twice, as in `phi`). `out` must have length `outputs`. No allocation.
     pub fn output(&self, active: &ActiveCells, out: &mut [f64]) -> Result<()> {
         self.check_active(active)?;
-        if out.len() != self.outputs {
-            return Err(Error::invalid(
-                "out",
-                format!(
-                    "must have length outputs = {}, got {}",
-                    self.outputs,
-                    out.len()
-                ),
-            ));
-        }
+        require_len("out", out.len(), "outputs", self.outputs)?;
         rows::sum_rows(&self.weights, self.outputs, &active.cells, self.basis, out);
         Ok(())
     }
@@ -545,29 +529,11 @@ impl Cmac {
                 "must be filled by Cmac::index before an update",
             ));
         }
-        if zeta.len() != self.outputs {
-            return Err(Error::invalid(
-                "zeta",
-                format!(
-                    "must have length outputs = {}, got {}",
-                    self.outputs,
-                    zeta.len()
-                ),
-            ));
-        }
+        require_len("zeta", zeta.len(), "outputs", self.outputs)?;
         require_all_finite("zeta", zeta)?;
         require_non_negative("gamma", gamma)?;
         require_non_negative("nu", nu)?;
-        if learn.len() != self.outputs {
-            return Err(Error::invalid(
-                "learn",
-                format!(
-                    "must have length outputs = {}, got {}",
-                    self.outputs,
-                    learn.len()
-                ),
-            ));
-        }
+        require_len("learn", learn.len(), "outputs", self.outputs)?;
         Ok(())
     }
 
