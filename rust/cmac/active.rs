@@ -11,8 +11,8 @@ pub struct ActiveCells {
     /// (lowest-numbered) layer, else 0. So the nonzero entries list the distinct cells once,
     /// with `phi` entry = multiplicity times `c`.
     pub(crate) multiplicity: Vec<u32>,
-    /// Scratch: the hash key of each layer.
-    pub(crate) keys: Vec<u32>,
+    /// Scratch: per input, the residue from which a layer moves to the next cell, `m - g_i`.
+    pub(crate) thresholds: Vec<u32>,
     /// Per input: the fine remainder `g_i = u_i mod m` of the last indexed input (which layers
     /// moved to the next cell along input `i`: those with `r_{l,i} + g_i >= m`).
     pub(crate) fine: Vec<u32>,
@@ -29,7 +29,7 @@ impl ActiveCells {
         ActiveCells {
             cells: vec![0; layers],
             multiplicity: vec![0; layers],
-            keys: vec![0; layers],
+            thresholds: vec![0; inputs],
             fine: vec![0; inputs],
             memory,
             deduplicated: false,

@@ -33,13 +33,18 @@ pub const fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The first multiplier of [`fmix32`].
+pub const FMIX_1: u32 = 0x85EB_CA6B;
+/// The second multiplier of [`fmix32`].
+pub const FMIX_2: u32 = 0xC2B2_AE35;
+
 /// The murmur3 32-bit finaliser: a bijection on `u32` with full avalanche.
 #[inline(always)]
 pub const fn fmix32(mut h: u32) -> u32 {
     h ^= h >> 16;
-    h = h.wrapping_mul(0x85EB_CA6B);
+    h = h.wrapping_mul(FMIX_1);
     h ^= h >> 13;
-    h = h.wrapping_mul(0xC2B2_AE35);
+    h = h.wrapping_mul(FMIX_2);
     h ^ (h >> 16)
 }
 
@@ -54,10 +59,11 @@ pub fn input_multiplier(seed: u64, input: usize) -> u32 {
     mix64(base.wrapping_add((input as u64).wrapping_add(1).wrapping_mul(GOLDEN))) as u32 | 1
 }
 
-/// The physical cell `floor(M fmix32(key ^ salt) / 2^32)` in `0..memory` (`memory <= 2^32`).
+/// The physical cell `floor(M fmix32(key ^ salt) / 2^32)` in `0..memory` (a 32 x 32-bit
+/// product, which vectorises).
 #[inline(always)]
-pub fn physical_cell(key: u32, salt: u32, memory: u64) -> u32 {
-    ((u64::from(fmix32(key ^ salt)) * memory) >> 32) as u32
+pub fn physical_cell(key: u32, salt: u32, memory: u32) -> u32 {
+    ((u64::from(fmix32(key ^ salt)) * u64::from(memory)) >> 32) as u32
 }
 
 /// The key `sum_i a_i R_i (mod 2^32)` of the cell coordinates `a` under multipliers `r`.
@@ -88,11 +94,11 @@ mod tests {
 
     #[test]
     fn cells_stay_in_memory_and_spread() {
-        let memory = 1000u64;
+        let memory = 1000u32;
         let mut hits = vec![0u32; memory as usize];
         for key in 0..100_000u32 {
             let c = physical_cell(key, layer_salt(7, 3), memory);
-            assert!(u64::from(c) < memory);
+            assert!(c < memory);
             hits[c as usize] += 1;
         }
         // 100 per cell on average; a uniform hash keeps every cell within +-50 % of it.

@@ -1,101 +1,270 @@
-//! The indexing hot loops, written once and compiled twice: portable, and with AVX2 where the
-//! processor has it (chosen at run time). Integer arithmetic only, so both give the same bits.
+//! The indexing hot loop in three versions: portable, AVX2 and AVX-512 (chosen at run time by
+//! what the processor has). Integer arithmetic only, so all three give the same bits, and a
+//! test checks each against the definition.
+//!
+//! The layers are taken [`LANES`] at a time: their keys stay in registers while every input
+//! adds its carries (one compare and one masked add per input), then the lanes are hashed and
+//! stored. The residues are laid out for this walk ([`carry_table`]): block `b` holds, input
+//! after input, the residues of layers `b LANES .. (b + 1) LANES`, so the loop reads memory in
+//! order.
 
 use super::hash;
 
-#[inline(always)]
-fn add_carries_body(keys: &mut [u32], residues: &[u32], threshold: u32, r: u32) {
-    for (k, &res) in keys.iter_mut().zip(residues) {
-        *k = k.wrapping_add(r & u32::from(res >= threshold).wrapping_neg());
-    }
-}
+/// Layers per block of the indexing loop (one AVX-512 register of `u32`).
+pub(super) const LANES: usize = 16;
 
-#[inline(always)]
-fn hash_cells_body(cells: &mut [u32], keys: &[u32], salts: &[u32], base: u32, memory: u64) {
-    for ((cell, &key), &salt) in cells.iter_mut().zip(keys).zip(salts) {
-        *cell = hash::physical_cell(key.wrapping_add(base), salt, memory);
-    }
-}
-
-/// [`add_carries_body`] compiled for AVX2.
-///
-/// # Safety
-/// The processor must support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn add_carries_avx2(keys: &mut [u32], residues: &[u32], threshold: u32, r: u32) {
-    add_carries_body(keys, residues, threshold, r)
-}
-
-/// [`hash_cells_body`] compiled for AVX2.
-///
-/// # Safety
-/// The processor must support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn hash_cells_avx2(cells: &mut [u32], keys: &[u32], salts: &[u32], base: u32, memory: u64) {
-    hash_cells_body(cells, keys, salts, base, memory)
-}
-
-/// `keys[l] += R` (mod 2^32) for every layer `l` whose offset residue reaches `threshold`:
-/// the layers that move to the next cell along this input.
-#[inline]
-pub(super) fn add_carries(keys: &mut [u32], residues: &[u32], threshold: u32, r: u32) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor supports AVX2 (checked on the line above).
-        return unsafe { add_carries_avx2(keys, residues, threshold, r) };
-    }
-    add_carries_body(keys, residues, threshold, r)
-}
-
-/// `cells[l] = physical_cell(keys[l] + base, salts[l], memory)` for every layer.
-#[inline]
-pub(super) fn hash_cells(cells: &mut [u32], keys: &[u32], salts: &[u32], base: u32, memory: u64) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor supports AVX2 (checked on the line above).
-        return unsafe { hash_cells_avx2(cells, keys, salts, base, memory) };
-    }
-    hash_cells_body(cells, keys, salts, base, memory)
-}
-
-/// Hints the processor to fetch `w[at..at + len]` into cache (a no-op elsewhere than x86_64).
-#[inline(always)]
-pub(super) fn prefetch(w: &[f64], at: usize, len: usize) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        let first = w.as_ptr().wrapping_add(at) as *const i8;
-        let last = w.as_ptr().wrapping_add(at + len.max(1) - 1) as *const i8;
-        // SAFETY: a prefetch is only a hint: it never faults and reads nothing, whatever the
-        // address (SSE is part of the x86_64 baseline).
-        unsafe {
-            _mm_prefetch::<_MM_HINT_T0>(first);
-            _mm_prefetch::<_MM_HINT_T0>(last);
+/// The residues `r_{l,i}` (input-major, `n x m`) rearranged in blocks of [`LANES`] layers: for
+/// block `b` and input `i`, `table[(b n + i) LANES + j] = r_{b LANES + j, i}`; the lanes past
+/// the last layer hold 0 (their results are never stored).
+pub(super) fn carry_table(residues: &[u32], inputs: usize, layers: usize) -> Vec<u32> {
+    let blocks = layers.div_ceil(LANES);
+    let mut table = vec![0u32; blocks * inputs * LANES];
+    for (i, row) in residues.chunks_exact(layers).enumerate() {
+        for (l, &r) in row.iter().enumerate() {
+            table[((l / LANES) * inputs + i) * LANES + l % LANES] = r;
         }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (w, at, len);
+    table
+}
+
+/// `salts` padded with zeros to whole blocks of [`LANES`].
+pub(super) fn padded(salts: &[u32]) -> Vec<u32> {
+    let mut out = salts.to_vec();
+    out.resize(salts.len().div_ceil(LANES) * LANES, 0);
+    out
+}
+
+/// For every layer `l`: `key_l = base + sum_i [r_{l,i} >= t_i] R_i (mod 2^32)` (a layer moves
+/// to the next cell along input `i` when its residue reaches the threshold `t_i = m - g_i`),
+/// then `cells[l] = physical_cell(key_l, salts[l], memory)`. The portable reference.
+fn locate_portable(
+    cells: &mut [u32],
+    table: &[u32],
+    thresholds: &[u32],
+    multipliers: &[u32],
+    salts: &[u32],
+    base: u32,
+    memory: u32,
+) {
+    let n = thresholds.len();
+    let (blocks, _) = table.as_chunks::<LANES>();
+    let (salts, _) = salts.as_chunks::<LANES>();
+    for ((out, block), salt) in cells
+        .chunks_mut(LANES)
+        .zip(blocks.chunks_exact(n))
+        .zip(salts)
+    {
+        for (j, cell) in out.iter_mut().enumerate() {
+            let mut key = base;
+            for ((residues, &t), &r) in block.iter().zip(thresholds).zip(multipliers) {
+                if residues[j] >= t {
+                    key = key.wrapping_add(r);
+                }
+            }
+            *cell = hash::physical_cell(key, salt[j], memory);
+        }
+    }
+}
+
+/// [`locate_portable`] in AVX-512: per block of 16 layers, one compare to a mask and one
+/// masked add per input, then `fmix32` and the range reduction on 16 lanes at once.
+///
+/// # Safety
+/// The processor must support AVX-512 F; `table` and `salts` hold whole blocks for every
+/// block of `cells` (as [`carry_table`] and [`padded`] make them).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn locate_avx512(
+    cells: &mut [u32],
+    table: &[u32],
+    thresholds: &[u32],
+    multipliers: &[u32],
+    salts: &[u32],
+    base: u32,
+    memory: u32,
+) {
+    use std::arch::x86_64::*;
+    let n = thresholds.len();
+    let (blocks, _) = table.as_chunks::<LANES>();
+    let (salts, _) = salts.as_chunks::<LANES>();
+    let c1 = _mm512_set1_epi32(hash::FMIX_1 as i32);
+    let c2 = _mm512_set1_epi32(hash::FMIX_2 as i32);
+    let mem = _mm512_set1_epi64(i64::from(memory));
+    for ((out, block), salt) in cells
+        .chunks_mut(LANES)
+        .zip(blocks.chunks_exact(n))
+        .zip(salts)
+    {
+        let mut key = _mm512_set1_epi32(base as i32);
+        for ((residues, &t), &r) in block.iter().zip(thresholds).zip(multipliers) {
+            // SAFETY: `residues` is 16 u32 (an unaligned load of 64 bytes).
+            let res = unsafe { _mm512_loadu_si512(residues.as_ptr().cast()) };
+            let carry = _mm512_cmpge_epu32_mask(res, _mm512_set1_epi32(t as i32));
+            key = _mm512_mask_add_epi32(key, carry, key, _mm512_set1_epi32(r as i32));
+        }
+        // SAFETY: `salt` is 16 u32.
+        let mut h = _mm512_xor_si512(key, unsafe { _mm512_loadu_si512(salt.as_ptr().cast()) });
+        h = _mm512_xor_si512(h, _mm512_srli_epi32::<16>(h));
+        h = _mm512_mullo_epi32(h, c1);
+        h = _mm512_xor_si512(h, _mm512_srli_epi32::<13>(h));
+        h = _mm512_mullo_epi32(h, c2);
+        h = _mm512_xor_si512(h, _mm512_srli_epi32::<16>(h));
+        // floor(M h / 2^32): the high halves of the 32 x 32-bit products, even and odd lanes.
+        let even = _mm512_srli_epi64::<32>(_mm512_mul_epu32(h, mem));
+        let odd = _mm512_mul_epu32(_mm512_srli_epi64::<32>(h), mem);
+        let cell = _mm512_mask_blend_epi32(0xAAAA, even, odd);
+        let mut lanes = [0u32; LANES];
+        // SAFETY: `lanes` is 16 u32.
+        unsafe { _mm512_storeu_si512(lanes.as_mut_ptr().cast(), cell) };
+        out.copy_from_slice(&lanes[..out.len()]);
+    }
+}
+
+/// [`locate_avx512`] in AVX2, as two halves of 8 lanes.
+///
+/// # Safety
+/// As [`locate_avx512`], with AVX2 in place of AVX-512 F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn locate_avx2(
+    cells: &mut [u32],
+    table: &[u32],
+    thresholds: &[u32],
+    multipliers: &[u32],
+    salts: &[u32],
+    base: u32,
+    memory: u32,
+) {
+    use std::arch::x86_64::*;
+    let n = thresholds.len();
+    let (blocks, _) = table.as_chunks::<LANES>();
+    let (salts, _) = salts.as_chunks::<LANES>();
+    let c1 = _mm256_set1_epi32(hash::FMIX_1 as i32);
+    let c2 = _mm256_set1_epi32(hash::FMIX_2 as i32);
+    let mem = _mm256_set1_epi64x(i64::from(memory));
+    for ((out, block), salt) in cells
+        .chunks_mut(LANES)
+        .zip(blocks.chunks_exact(n))
+        .zip(salts)
+    {
+        let mut key = [_mm256_set1_epi32(base as i32); 2];
+        for ((residues, &t), &r) in block.iter().zip(thresholds).zip(multipliers) {
+            let (t, r) = (_mm256_set1_epi32(t as i32), _mm256_set1_epi32(r as i32));
+            for (half, k) in key.iter_mut().enumerate() {
+                // SAFETY: `residues` is 16 u32; each half reads 8 of them.
+                let res = unsafe { _mm256_loadu_si256(residues.as_ptr().add(8 * half).cast()) };
+                // res >= t (unsigned) exactly where max(res, t) == res.
+                let carry = _mm256_cmpeq_epi32(_mm256_max_epu32(res, t), res);
+                *k = _mm256_add_epi32(*k, _mm256_and_si256(carry, r));
+            }
+        }
+        let mut lanes = [0u32; LANES];
+        for (half, &k) in key.iter().enumerate() {
+            // SAFETY: `salt` is 16 u32; each half reads 8 of them.
+            let s = unsafe { _mm256_loadu_si256(salt.as_ptr().add(8 * half).cast()) };
+            let mut h = _mm256_xor_si256(k, s);
+            h = _mm256_xor_si256(h, _mm256_srli_epi32::<16>(h));
+            h = _mm256_mullo_epi32(h, c1);
+            h = _mm256_xor_si256(h, _mm256_srli_epi32::<13>(h));
+            h = _mm256_mullo_epi32(h, c2);
+            h = _mm256_xor_si256(h, _mm256_srli_epi32::<16>(h));
+            let even = _mm256_srli_epi64::<32>(_mm256_mul_epu32(h, mem));
+            let odd = _mm256_mul_epu32(_mm256_srli_epi64::<32>(h), mem);
+            let cell = _mm256_blend_epi32::<0b1010_1010>(even, odd);
+            // SAFETY: `lanes` is 16 u32; each half writes 8 of them.
+            unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().add(8 * half).cast(), cell) };
+        }
+        out.copy_from_slice(&lanes[..out.len()]);
+    }
+}
+
+/// The physical cell of every layer (see [`locate_portable`]); `table` from [`carry_table`],
+/// `salts` from [`padded`].
+#[inline]
+pub(super) fn locate(
+    cells: &mut [u32],
+    table: &[u32],
+    thresholds: &[u32],
+    multipliers: &[u32],
+    salts: &[u32],
+    base: u32,
+    memory: u32,
+) {
+    let blocks = cells.len().div_ceil(LANES);
+    assert!(
+        table.len() >= blocks * thresholds.len() * LANES
+            && salts.len() >= blocks * LANES
+            && multipliers.len() == thresholds.len(),
+        "carry table, salts and multipliers must cover every block"
+    );
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor supports AVX-512 F (checked on the line above) and the
+            // tables cover every block (asserted above).
+            return unsafe {
+                locate_avx512(cells, table, thresholds, multipliers, salts, base, memory)
+            };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked on the line above); tables as above.
+            return unsafe {
+                locate_avx2(cells, table, thresholds, multipliers, salts, base, memory)
+            };
+        }
+    }
+    locate_portable(cells, table, thresholds, multipliers, salts, base, memory)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// Every compiled variant gives the cells of the definition, for layer counts that fill
+    /// the last block and that do not.
     #[test]
-    fn portable_and_dispatched_kernels_agree() {
-        let residues: Vec<u32> = (0..403).map(|l| (l * 7) % 403).collect();
-        let salts: Vec<u32> = (0..403).map(|l| hash::layer_salt(3, l)).collect();
-        let (mut a, mut b) = (vec![5u32; 403], vec![5u32; 403]);
-        add_carries(&mut a, &residues, 200, 0x9E37_79B9);
-        add_carries_body(&mut b, &residues, 200, 0x9E37_79B9);
-        assert_eq!(a, b);
-        assert_eq!(a.iter().filter(|&&k| k != 5).count(), 203);
-        let (mut ca, mut cb) = (vec![0u32; 403], vec![0u32; 403]);
-        hash_cells(&mut ca, &a, &salts, 11, 40_000);
-        hash_cells_body(&mut cb, &a, &salts, 11, 40_000);
-        assert_eq!(ca, cb);
-        assert!(ca.iter().all(|&c| c < 40_000));
+    fn every_variant_matches_the_definition() {
+        for &(m, n) in &[(403usize, 3usize), (400, 14), (7, 2), (16, 1)] {
+            let residues: Vec<u32> = (0..n)
+                .flat_map(|i| (0..m).map(move |l| ((l * (2 * i + 1)) % m) as u32))
+                .collect();
+            let salts: Vec<u32> = (0..m).map(|l| hash::layer_salt(3, l)).collect();
+            let r: Vec<u32> = (0..n).map(|i| hash::input_multiplier(3, i)).collect();
+            let t: Vec<u32> = (0..n).map(|i| (m - (37 * i + 5) % m) as u32).collect();
+            let expect: Vec<u32> = (0..m)
+                .map(|l| {
+                    let key = (0..n).fold(11u32, |k, i| {
+                        if residues[i * m + l] >= t[i] {
+                            k.wrapping_add(r[i])
+                        } else {
+                            k
+                        }
+                    });
+                    hash::physical_cell(key, salts[l], 40_000)
+                })
+                .collect();
+            let (table, salts) = (carry_table(&residues, n, m), padded(&salts));
+            let mut cells = vec![0u32; m];
+            locate_portable(&mut cells, &table, &t, &r, &salts, 11, 40_000);
+            assert_eq!(cells, expect, "portable, m = {m}");
+            cells.fill(0);
+            locate(&mut cells, &table, &t, &r, &salts, 11, 40_000);
+            assert_eq!(cells, expect, "dispatched, m = {m}");
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                cells.fill(0);
+                // SAFETY: AVX2 is checked on the line above; the tables come from
+                // `carry_table` and `padded`.
+                unsafe { locate_avx2(&mut cells, &table, &t, &r, &salts, 11, 40_000) };
+                assert_eq!(cells, expect, "AVX2, m = {m}");
+            }
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                cells.fill(0);
+                // SAFETY: as above, with AVX-512 F.
+                unsafe { locate_avx512(&mut cells, &table, &t, &r, &salts, 11, 40_000) };
+                assert_eq!(cells, expect, "AVX-512, m = {m}");
+            }
+        }
     }
 }

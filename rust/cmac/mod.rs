@@ -98,7 +98,9 @@ pub struct Cmac {
     scale: Vec<f64>,
     /// `(l d_i) mod m`, input-major.
     residues: Vec<u32>,
-    /// `S_l` of [`hash`].
+    /// The residues in the indexing loop's order (`kernels::carry_table`).
+    carry_table: Vec<u32>,
+    /// `S_l` of [`hash`], padded with zeros to whole blocks of `kernels::LANES` layers.
     salts: Vec<u32>,
     /// `R_i` of [`hash`].
     multipliers: Vec<u32>,
@@ -200,9 +202,11 @@ impl Cmac {
         let weights = zeroed("memory", cells)?;
         let stamps = zeroed("memory", cfg.memory)?;
         let residues = offsets::residues(&displacement, cfg.layers);
-        let salts = (0..cfg.layers)
+        let carry_table = kernels::carry_table(&residues, n, cfg.layers);
+        let salts: Vec<u32> = (0..cfg.layers)
             .map(|l| hash::layer_salt(cfg.seed, l))
             .collect();
+        let salts = kernels::padded(&salts);
         let multipliers = (0..n)
             .map(|i| hash::input_multiplier(cfg.seed, i))
             .collect();
@@ -221,6 +225,7 @@ impl Cmac {
             displacement,
             scale,
             residues,
+            carry_table,
             salts,
             multipliers,
             weights,
@@ -387,11 +392,8 @@ impl Cmac {
 
     /// The physical cell of every layer (the hot loop; inputs already validated).
     fn locate(&mut self, x: &[f64], active: &mut ActiveCells) {
-        let m = self.layers;
-        let m64 = m as u64;
+        let m64 = self.layers as u64;
         let fine_max = m64 * self.quantization as u64;
-        let keys = &mut active.keys[..m];
-        keys.fill(0);
         let mut base = 0u32;
         for (i, &xi) in x.iter().enumerate() {
             let (lo, hi) = (self.lower[i], self.upper[i]);
@@ -415,26 +417,26 @@ impl Cmac {
             }
             let g = u - b * m64;
             active.fine[i] = g as u32;
-            let r = self.multipliers[i];
-            base = base.wrapping_add((b as u32).wrapping_mul(r));
+            base = base.wrapping_add((b as u32).wrapping_mul(self.multipliers[i]));
             // Layer l moves to the next cell when r_{l,i} + g >= m.
-            let threshold = (m64 - g) as u32;
-            kernels::add_carries(keys, &self.residues[i * m..(i + 1) * m], threshold, r);
+            active.thresholds[i] = (m64 - g) as u32;
         }
-        kernels::hash_cells(
+        kernels::locate(
             &mut active.cells,
-            keys,
+            &self.carry_table,
+            &active.thresholds,
+            &self.multipliers,
             &self.salts,
             base,
-            self.memory as u64,
+            self.memory as u32,
         );
         active.deduplicated = false;
     }
 
     /// Finds each cell's multiplicity. `stamps[cell]` packs a 12-bit call generation with the
     /// 20-bit first layer that hit the cell in the current call, so no clearing is needed
-    /// (except once every 4095 calls) and a repeated cell (a hash collision, rare) finds its
-    /// first layer at once. Also prefetches each cell's weights for the output that follows.
+    /// (except once every 4095 calls) and a repeated cell (a hash collision, about
+    /// `m^2 / 2M` per input) finds its first layer at once.
     fn deduplicate(&mut self, active: &mut ActiveCells) {
         self.generation += 1;
         if self.generation >= 1 << GENERATION_BITS {
@@ -446,15 +448,16 @@ impl Cmac {
         let stamps = &mut self.stamps[..];
         let multiplicity = &mut active.multiplicity[..];
         multiplicity.fill(1);
-        let k = self.outputs;
         for (l, &c) in active.cells.iter().enumerate() {
-            kernels::prefetch(&self.weights, c as usize * k, k);
-            let s = stamps[c as usize];
+            let Some(stamp) = stamps.get_mut(c as usize) else {
+                continue;
+            };
+            let s = *stamp;
             if s >> LAYER_BITS == generation {
                 multiplicity[(s & LAYER_MASK) as usize] += 1;
                 multiplicity[l] = 0;
             } else {
-                stamps[c as usize] = tag | l as u32;
+                *stamp = tag | l as u32;
             }
         }
         active.deduplicated = true;
@@ -483,7 +486,7 @@ impl Cmac {
     /// bit for bit. Allocates one scratch [`ActiveCells`] per call.
     pub fn output_batch(&mut self, xs: &[f64], out: &mut [f64]) -> Result<()> {
         let (n, k) = (self.inputs(), self.outputs);
-        if xs.len() % n != 0 {
+        if !xs.len().is_multiple_of(n) {
             return Err(Error::invalid(
                 "X",
                 format!("must have {n} columns, got {} values", xs.len()),
@@ -625,7 +628,7 @@ mod tests {
                     })
                     .collect();
                 let key = hash::coordinate_key(&c.multipliers, &a);
-                hash::physical_cell(key, c.salts[l], c.memory as u64)
+                hash::physical_cell(key, c.salts[l], c.memory as u32)
             })
             .collect()
     }
@@ -754,6 +757,31 @@ mod tests {
                 };
                 assert_relative_eq!(c.weights()[cell * 6 + j], want, epsilon = 1e-15);
             }
+        }
+    }
+
+    #[test]
+    fn multiplicities_match_a_direct_count() {
+        // M = 40,000: about two repeated cells per input; M = 500: hundreds.
+        for (memory, few) in [(40_000, true), (500, false)] {
+            let mut c = paper(memory, 400);
+            let mut a = c.active_cells();
+            let mut rng = Lcg(9);
+            let mut saw_repeat = false;
+            for _ in 0..50 {
+                c.index(&random_x(&c, &mut rng), &mut a).unwrap();
+                let cells = a.cells();
+                let repeats = (0..400).filter(|&l| cells[..l].contains(&cells[l])).count();
+                assert_eq!(repeats <= 16, few, "{repeats} repeats");
+                saw_repeat |= repeats > 0;
+                for (l, &cell) in cells.iter().enumerate() {
+                    let first = cells.iter().position(|&x| x == cell).unwrap();
+                    let hits = cells.iter().filter(|&&x| x == cell).count();
+                    let want = if first == l { hits } else { 0 };
+                    assert_eq!(a.multiplicity()[l] as usize, want, "layer {l}");
+                }
+            }
+            assert!(saw_repeat);
         }
     }
 

@@ -48,31 +48,38 @@ fn sum_rows_body(w: &[f64], k: usize, cells: &[u32], c: f64, out: &mut [f64]) {
     }
 }
 
-/// `acc += w[cell]` (row `cell` of `K` outputs; cells are in range by construction).
+/// Whether every cell is a row of `rows` (one pass, vectorised), so the loops below index
+/// without a check per row.
 #[inline(always)]
-fn add_row<const K: usize>(acc: &mut [f64; K], w: &[f64], cell: u32) {
-    if let Some(row) = w
-        .get(cell as usize * K..)
-        .and_then(|r| r.first_chunk::<K>())
-    {
-        for j in 0..K {
-            acc[j] += row[j];
-        }
-    }
+fn in_range(cells: &[u32], rows: usize) -> bool {
+    cells.iter().fold(0u32, |a, &c| a.max(c)) < u32::try_from(rows).unwrap_or(u32::MAX)
+        || cells.is_empty()
 }
 
 #[inline(always)]
 fn sum_fixed<const K: usize>(w: &[f64], cells: &[u32], c: f64, out: &mut [f64]) {
+    let (rows, _) = w.as_chunks::<K>();
+    assert!(
+        in_range(cells, rows.len()),
+        "active cells outside the memory"
+    );
     let mut acc = [[0.0f64; K]; 4];
-    let quads = cells.chunks_exact(4);
-    let rest = quads.remainder();
+    let (quads, rest) = cells.as_chunks::<4>();
     for quad in quads {
         for (a, &cell) in acc.iter_mut().zip(quad) {
-            add_row::<K>(a, w, cell);
+            // SAFETY: every cell is below rows.len() (asserted above).
+            let row = unsafe { rows.get_unchecked(cell as usize) };
+            for j in 0..K {
+                a[j] += row[j];
+            }
         }
     }
     for (a, &cell) in acc.iter_mut().zip(rest) {
-        add_row::<K>(a, w, cell);
+        // SAFETY: as above.
+        let row = unsafe { rows.get_unchecked(cell as usize) };
+        for j in 0..K {
+            a[j] += row[j];
+        }
     }
     for (j, o) in out.iter_mut().enumerate().take(K) {
         *o = c * ((acc[0][j] + acc[1][j]) + (acc[2][j] + acc[3][j]));
@@ -181,18 +188,20 @@ fn delta_fixed<const K: usize>(
             b[j] = gc * zeta[j];
         }
     }
+    let (rows, _) = w.as_chunks_mut::<K>();
+    assert!(
+        in_range(cells, rows.len()),
+        "active cells outside the memory"
+    );
     for (&cell, &p) in cells.iter().zip(mult) {
         if p == 0 {
             continue;
         }
+        // SAFETY: every cell is below rows.len() (asserted above).
+        let row = unsafe { rows.get_unchecked_mut(cell as usize) };
         let p = f64::from(p);
-        if let Some(row) = w
-            .get_mut(cell as usize * K..)
-            .and_then(|r| r.first_chunk_mut::<K>())
-        {
-            for j in 0..K {
-                row[j] = a[j] * row[j] + p * b[j];
-            }
+        for j in 0..K {
+            row[j] = a[j] * row[j] + p * b[j];
         }
     }
 }

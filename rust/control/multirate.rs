@@ -536,7 +536,7 @@ impl MultirateController {
         info.network_sample = false;
         info.collisions = 0;
         if let Some(net) = self.network.as_mut() {
-            if self.steps % net.cfg.period_steps as u64 == 0 {
+            if self.steps.is_multiple_of(net.cfg.period_steps as u64) {
                 info.collisions = net.sample(&self.feedback, &meas, &desired, &mut self.held)?;
                 info.network_sample = true;
             }

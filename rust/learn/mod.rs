@@ -186,40 +186,115 @@ impl Learner {
         }
         cmac.check_update(active, zeta, gamma, nu, learn)?;
         let norm = zeta.iter().map(|z| z * z).sum::<f64>().sqrt();
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked on the line above).
+            unsafe { self.modified_avx2(cmac, active, zeta, gamma, nu, norm, h, learn) };
+            return Ok(());
+        }
+        self.modified_any(cmac, active, zeta, gamma, nu, norm, h, learn);
+        Ok(())
+    }
+
+    /// [`Self::modified_any`] compiled for AVX2 (no FMA: the same bits as the portable code).
+    ///
+    /// # Safety
+    /// The processor must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn modified_avx2(
+        &mut self,
+        cmac: &mut Cmac,
+        active: &ActiveCells,
+        zeta: &[f64],
+        gamma: f64,
+        nu: f64,
+        norm: f64,
+        h: f64,
+        learn: &[bool],
+    ) {
+        self.modified_any(cmac, active, zeta, gamma, nu, norm, h, learn)
+    }
+
+    /// [`Self::modified`] compiled for the common output counts (the row loops unroll), else
+    /// for any.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn modified_any(
+        &mut self,
+        cmac: &mut Cmac,
+        active: &ActiveCells,
+        zeta: &[f64],
+        gamma: f64,
+        nu: f64,
+        norm: f64,
+        h: f64,
+        learn: &[bool],
+    ) {
+        match self.outputs {
+            1 => self.modified::<1>(cmac, active, zeta, gamma, nu, norm, h, learn),
+            2 => self.modified::<2>(cmac, active, zeta, gamma, nu, norm, h, learn),
+            3 => self.modified::<3>(cmac, active, zeta, gamma, nu, norm, h, learn),
+            4 => self.modified::<4>(cmac, active, zeta, gamma, nu, norm, h, learn),
+            6 => self.modified::<6>(cmac, active, zeta, gamma, nu, norm, h, learn),
+            _ => self.modified::<0>(cmac, active, zeta, gamma, nu, norm, h, learn),
+        }
+    }
+
+    /// The update of [`Self::update`] after its checks, for `K` outputs (`K = 0`: any number,
+    /// read from the learner).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn modified<const K: usize>(
+        &mut self,
+        cmac: &mut Cmac,
+        active: &ActiveCells,
+        zeta: &[f64],
+        gamma: f64,
+        nu: f64,
+        norm: f64,
+        h: f64,
+        learn: &[bool],
+    ) {
         let slot = self.next_slot();
         if self.robust.in_deadzone(norm) {
             // Deadzone: f_k = 0, and no weight changes at this sample (any rule).
             self.ring[slot].len = 0;
             self.push(slot);
-            return Ok(());
+            return;
         }
-        self.sample(
+        // The delta rule uses only f_k: each row is updated as soon as its f is known
+        // (`direct`), in the order the ring would apply them, so the same bits.
+        let direct = self.rule == UpdateRule::Delta;
+        if direct {
+            self.set_step(1.0, learn);
+        }
+        self.sample::<K>(
             cmac,
             active,
             zeta,
             gamma,
             self.robust.leakage(nu, norm),
             slot,
+            direct,
         );
         self.push(slot);
-        let (coefficients, scale): (&[f64], f64) = if self.rule == UpdateRule::Delta {
+        let (coefficients, scale): (&[f64], f64) = if direct {
             (&[1.0], 1.0)
         } else {
             (self.rule.coefficients(self.count), h)
         };
-        let (k, n_ring) = (self.outputs, self.ring.len());
+        let k = if K == 0 { self.outputs } else { K };
+        let n_ring = self.ring.len();
         let w = cmac.weights_mut();
-        for (back, &beta) in coefficients.iter().enumerate() {
-            let s = &self.ring[(self.head + n_ring - back) % n_ring];
-            // Per output: h beta if it learns, else 0 (then w + 0 f = w exactly, f finite).
-            for (sj, &on) in self.step.iter_mut().zip(learn) {
-                *sj = if on { scale * beta } else { 0.0 };
-            }
-            let step = &self.step[..];
-            for (&cell, f) in s.cells[..s.len].iter().zip(s.f.chunks_exact(k)) {
-                let row = &mut w[cell as usize * k..cell as usize * k + k];
-                for ((wj, &fj), &sj) in row.iter_mut().zip(f).zip(step) {
-                    *wj += sj * fj;
+        if !direct {
+            for (back, &beta) in coefficients.iter().enumerate() {
+                self.set_step(scale * beta, learn);
+                let s = &self.ring[(self.head + n_ring - back) % n_ring];
+                let step = &self.step[..k];
+                for (&cell, f) in s.cells[..s.len].iter().zip(s.f.chunks_exact(k)) {
+                    add_product::<K>(&mut w[cell as usize * k..][..k], step, f);
                 }
             }
         }
@@ -228,7 +303,7 @@ impl Learner {
             for back in 0..coefficients.len() {
                 let s = &self.ring[(self.head + n_ring - back) % n_ring];
                 for &cell in &s.cells[..s.len] {
-                    let row = &mut w[cell as usize * k..cell as usize * k + k];
+                    let row = &mut w[cell as usize * k..][..k];
                     for (wj, &on) in row.iter_mut().zip(learn) {
                         if on {
                             *wj = wj.clamp(-bound, bound);
@@ -237,7 +312,14 @@ impl Learner {
                 }
             }
         }
-        Ok(())
+    }
+
+    /// The step of each output: `step` if it learns, else 0 (then `w + 0 f = w` exactly, `f`
+    /// finite).
+    fn set_step(&mut self, step: f64, learn: &[bool]) {
+        for (sj, &on) in self.step.iter_mut().zip(learn) {
+            *sj = if on { step } else { 0.0 };
+        }
     }
 
     fn next_slot(&self) -> usize {
@@ -254,60 +336,67 @@ impl Learner {
     }
 
     /// Samples `f_k = gamma (phi_k zeta_k - leak w_k - s dJ_k/dw)` into ring slot `slot`, from
-    /// the weights `w_k` before the update.
-    fn sample(
+    /// the weights `w_k` before the update; `direct`: also adds `step f` to each row as soon as
+    /// its `f` is known (every `f` still comes from `w_k`: the distinct active cells first, each
+    /// read before it moves, then the output smoothing terms, which do not read `w`).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn sample<const K: usize>(
         &mut self,
-        cmac: &Cmac,
+        cmac: &mut Cmac,
         active: &ActiveCells,
         zeta: &[f64],
         gamma: f64,
         leak: f64,
         slot: usize,
+        direct: bool,
     ) {
-        let k = self.outputs;
+        let k = if K == 0 { self.outputs } else { K };
         let c = cmac.basis_value();
-        let w = cmac.weights();
         let gain = self.robust.smoothing;
         let smooth = self
             .smoother
             .as_mut()
             .map(|sm| (sm.gradient(cmac, active), gain));
+        let w = cmac.weights_mut();
+        let cells = active.cells();
+        let output_smoothing = self.robust.output_smoothing_gain();
+        let change = &mut self.change[..k];
+        if output_smoothing.is_some() && self.has_previous {
+            // y_k - y_{k-1} over the layers that moved (the others cancel), from w_k.
+            change.fill(0.0);
+            for (&now, &before) in cells.iter().zip(&self.previous) {
+                if now != before {
+                    let a = &w[now as usize * k..][..k];
+                    add_difference::<K>(change, a, &w[before as usize * k..][..k]);
+                }
+            }
+        }
         let s = &mut self.ring[slot];
+        let (zeta, step) = (&zeta[..k], &self.step[..k]);
         let mut n = 0;
-        let layers = active.cells().iter().zip(active.multiplicity()).enumerate();
+        let layers = cells.iter().zip(active.multiplicity()).enumerate();
         for (l, (&cell, &p)) in layers.filter(|(_, (_, &p))| p > 0) {
             let phi = f64::from(p) * c;
-            let row = &w[cell as usize * k..cell as usize * k + k];
+            let row = &w[cell as usize * k..][..k];
             s.cells[n] = cell;
-            let fk = &mut s.f[n * k..n * k + k];
+            let fk = &mut s.f[n * k..][..k];
             match smooth {
-                None => {
-                    for ((fj, &wj), &z) in fk.iter_mut().zip(row).zip(zeta) {
-                        *fj = gamma * (phi * z - leak * wj);
-                    }
-                }
+                None => integrand::<K>(fk, gamma, phi, zeta, leak, row),
                 Some((grad, gain)) => {
-                    let g = &grad[l * k..l * k + k];
-                    for (((fj, &wj), &z), &gj) in fk.iter_mut().zip(row).zip(zeta).zip(g) {
-                        *fj = gamma * (phi * z - leak * wj - gain * gj);
+                    let g = &grad[l * k..][..k];
+                    for j in 0..k {
+                        fk[j] = gamma * (phi * zeta[j] - leak * row[j] - gain * g[j]);
                     }
                 }
             }
+            if direct {
+                add_product::<K>(&mut w[cell as usize * k..][..k], step, fk);
+            }
             n += 1;
         }
-        if let Some(gain) = self.robust.output_smoothing_gain() {
-            let cells = active.cells();
+        if let Some(gain) = output_smoothing {
             if self.has_previous {
-                // y_k - y_{k-1} over the layers that moved (the others cancel).
-                self.change.fill(0.0);
-                for (&now, &before) in cells.iter().zip(&self.previous) {
-                    if now != before {
-                        let (a, b) = (now as usize * k, before as usize * k);
-                        for (j, d) in self.change.iter_mut().enumerate() {
-                            *d += w[a + j] - w[b + j];
-                        }
-                    }
-                }
                 // -gamma s dJ/dw: -gamma s c (y_k - y_{k-1}) on an entered cell, + on a left one.
                 let push = gamma * gain * c * c;
                 for (&now, &before) in cells.iter().zip(&self.previous) {
@@ -316,8 +405,10 @@ impl Learner {
                     }
                     for (cell, sign) in [(now, -push), (before, push)] {
                         s.cells[n] = cell;
-                        for (fj, &d) in s.f[n * k..n * k + k].iter_mut().zip(&self.change) {
-                            *fj = sign * d;
+                        let fk = &mut s.f[n * k..][..k];
+                        scaled::<K>(fk, sign, change);
+                        if direct {
+                            add_product::<K>(&mut w[cell as usize * k..][..k], step, fk);
                         }
                         n += 1;
                     }
@@ -327,6 +418,92 @@ impl Learner {
             self.has_previous = true;
         }
         s.len = n;
+    }
+}
+
+// The row loops: on arrays of `K` outputs (`K > 0`, so they unroll and vectorise), else on
+// slices of any length.
+
+/// `row += step * f`, elementwise.
+#[inline(always)]
+fn add_product<const K: usize>(row: &mut [f64], step: &[f64], f: &[f64]) {
+    if K > 0 {
+        if let (Some(r), Some(s), Some(f)) = (
+            row.first_chunk_mut::<K>(),
+            step.first_chunk::<K>(),
+            f.first_chunk::<K>(),
+        ) {
+            for j in 0..K {
+                r[j] += s[j] * f[j];
+            }
+        }
+        return;
+    }
+    for ((r, &s), &fj) in row.iter_mut().zip(step).zip(f) {
+        *r += s * fj;
+    }
+}
+
+/// `f = gamma (phi zeta - leak w)`, elementwise.
+#[inline(always)]
+fn integrand<const K: usize>(
+    f: &mut [f64],
+    gamma: f64,
+    phi: f64,
+    zeta: &[f64],
+    leak: f64,
+    w: &[f64],
+) {
+    if K > 0 {
+        if let (Some(f), Some(z), Some(w)) = (
+            f.first_chunk_mut::<K>(),
+            zeta.first_chunk::<K>(),
+            w.first_chunk::<K>(),
+        ) {
+            for j in 0..K {
+                f[j] = gamma * (phi * z[j] - leak * w[j]);
+            }
+        }
+        return;
+    }
+    for ((fj, &z), &wj) in f.iter_mut().zip(zeta).zip(w) {
+        *fj = gamma * (phi * z - leak * wj);
+    }
+}
+
+/// `change += a - b`, elementwise.
+#[inline(always)]
+fn add_difference<const K: usize>(change: &mut [f64], a: &[f64], b: &[f64]) {
+    if K > 0 {
+        if let (Some(d), Some(a), Some(b)) = (
+            change.first_chunk_mut::<K>(),
+            a.first_chunk::<K>(),
+            b.first_chunk::<K>(),
+        ) {
+            for j in 0..K {
+                d[j] += a[j] - b[j];
+            }
+        }
+        return;
+    }
+    for ((d, &x), &y) in change.iter_mut().zip(a).zip(b) {
+        *d += x - y;
+    }
+}
+
+/// `f = sign d`, elementwise.
+#[inline(always)]
+fn scaled<const K: usize>(f: &mut [f64], sign: f64, d: &[f64]) {
+    if K > 0 {
+        if let (Some(f), Some(d)) = (f.first_chunk_mut::<K>(), d.first_chunk::<K>()) {
+            for j in 0..K {
+                f[j] = sign * d[j];
+            }
+        }
+        return;
+    }
+    for (fj, &dj) in f.iter_mut().zip(d) {
+        *fj = sign * dj;
     }
 }
 
