@@ -1,6 +1,7 @@
-//! The indexing hot loop in three versions: portable, AVX2 and AVX-512 (chosen at run time by
-//! what the processor has). Integer arithmetic only, so all three give the same bits, and a
-//! test checks each against the definition.
+//! The indexing hot loop in two versions: portable and AVX2 (chosen at run time by what the
+//! processor has). Integer arithmetic only, so both give the same bits, and a test checks each
+//! against the definition. (An AVX-512 version was 9 % faster alone but made a whole trial
+//! about 3 % slower, the wide registers slowing the code around it; it is not used.)
 //!
 //! The layers are taken [`LANES`] at a time: their keys stay in registers while every input
 //! adds its carries (one compare and one masked add per input), then the lanes are hashed and
@@ -10,7 +11,7 @@
 
 use super::hash;
 
-/// Layers per block of the indexing loop (one AVX-512 register of `u32`).
+/// Layers per block of the indexing loop (two AVX2 registers of `u32`).
 pub(super) const LANES: usize = 16;
 
 /// The residues `r_{l,i}` (input-major, `n x m`) rearranged in blocks of [`LANES`] layers: for
@@ -66,64 +67,12 @@ fn locate_portable(
     }
 }
 
-/// [`locate_portable`] in AVX-512: per block of 16 layers, one compare to a mask and one
-/// masked add per input, then `fmix32` and the range reduction on 16 lanes at once.
+/// [`locate_portable`] in AVX2: per block of 16 layers (two registers of 8), one compare and
+/// one masked add per input, then `fmix32` and the range reduction on all lanes at once.
 ///
 /// # Safety
-/// The processor must support AVX-512 F; `table` and `salts` hold whole blocks for every
-/// block of `cells` (as [`carry_table`] and [`padded`] make them).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn locate_avx512(
-    cells: &mut [u32],
-    table: &[u32],
-    thresholds: &[u32],
-    multipliers: &[u32],
-    salts: &[u32],
-    base: u32,
-    memory: u32,
-) {
-    use std::arch::x86_64::*;
-    let n = thresholds.len();
-    let (blocks, _) = table.as_chunks::<LANES>();
-    let (salts, _) = salts.as_chunks::<LANES>();
-    let c1 = _mm512_set1_epi32(hash::FMIX_1 as i32);
-    let c2 = _mm512_set1_epi32(hash::FMIX_2 as i32);
-    let mem = _mm512_set1_epi64(i64::from(memory));
-    for ((out, block), salt) in cells
-        .chunks_mut(LANES)
-        .zip(blocks.chunks_exact(n))
-        .zip(salts)
-    {
-        let mut key = _mm512_set1_epi32(base as i32);
-        for ((residues, &t), &r) in block.iter().zip(thresholds).zip(multipliers) {
-            // SAFETY: `residues` is 16 u32 (an unaligned load of 64 bytes).
-            let res = unsafe { _mm512_loadu_si512(residues.as_ptr().cast()) };
-            let carry = _mm512_cmpge_epu32_mask(res, _mm512_set1_epi32(t as i32));
-            key = _mm512_mask_add_epi32(key, carry, key, _mm512_set1_epi32(r as i32));
-        }
-        // SAFETY: `salt` is 16 u32.
-        let mut h = _mm512_xor_si512(key, unsafe { _mm512_loadu_si512(salt.as_ptr().cast()) });
-        h = _mm512_xor_si512(h, _mm512_srli_epi32::<16>(h));
-        h = _mm512_mullo_epi32(h, c1);
-        h = _mm512_xor_si512(h, _mm512_srli_epi32::<13>(h));
-        h = _mm512_mullo_epi32(h, c2);
-        h = _mm512_xor_si512(h, _mm512_srli_epi32::<16>(h));
-        // floor(M h / 2^32): the high halves of the 32 x 32-bit products, even and odd lanes.
-        let even = _mm512_srli_epi64::<32>(_mm512_mul_epu32(h, mem));
-        let odd = _mm512_mul_epu32(_mm512_srli_epi64::<32>(h), mem);
-        let cell = _mm512_mask_blend_epi32(0xAAAA, even, odd);
-        let mut lanes = [0u32; LANES];
-        // SAFETY: `lanes` is 16 u32.
-        unsafe { _mm512_storeu_si512(lanes.as_mut_ptr().cast(), cell) };
-        out.copy_from_slice(&lanes[..out.len()]);
-    }
-}
-
-/// [`locate_avx512`] in AVX2, as two halves of 8 lanes.
-///
-/// # Safety
-/// As [`locate_avx512`], with AVX2 in place of AVX-512 F.
+/// The processor must support AVX2; `table` and `salts` hold whole blocks for every block of
+/// `cells` (as [`carry_table`] and [`padded`] make them).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn locate_avx2(
@@ -198,20 +147,10 @@ pub(super) fn locate(
         "carry table, salts and multipliers must cover every block"
     );
     #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the processor supports AVX-512 F (checked on the line above) and the
-            // tables cover every block (asserted above).
-            return unsafe {
-                locate_avx512(cells, table, thresholds, multipliers, salts, base, memory)
-            };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor supports AVX2 (checked on the line above); tables as above.
-            return unsafe {
-                locate_avx2(cells, table, thresholds, multipliers, salts, base, memory)
-            };
-        }
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor supports AVX2 (checked on the line above) and the tables cover
+        // every block (asserted above).
+        return unsafe { locate_avx2(cells, table, thresholds, multipliers, salts, base, memory) };
     }
     locate_portable(cells, table, thresholds, multipliers, salts, base, memory)
 }
@@ -257,13 +196,6 @@ mod tests {
                 // `carry_table` and `padded`.
                 unsafe { locate_avx2(&mut cells, &table, &t, &r, &salts, 11, 40_000) };
                 assert_eq!(cells, expect, "AVX2, m = {m}");
-            }
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                cells.fill(0);
-                // SAFETY: as above, with AVX-512 F.
-                unsafe { locate_avx512(&mut cells, &table, &t, &r, &salts, 11, 40_000) };
-                assert_eq!(cells, expect, "AVX-512, m = {m}");
             }
         }
     }

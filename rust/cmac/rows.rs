@@ -48,12 +48,19 @@ fn sum_rows_body(w: &[f64], k: usize, cells: &[u32], c: f64, out: &mut [f64]) {
     }
 }
 
-/// Whether every cell is a row of `rows` (one pass, vectorised), so the loops below index
-/// without a check per row.
+/// Whether every cell is a row of `rows`, so the loops below index without a check per row.
+/// One pass of lane-wise maxima over 16 cells at a time (it vectorises; a plain fold does not).
 #[inline(always)]
 fn in_range(cells: &[u32], rows: usize) -> bool {
-    cells.iter().fold(0u32, |a, &c| a.max(c)) < u32::try_from(rows).unwrap_or(u32::MAX)
-        || cells.is_empty()
+    let (blocks, rest) = cells.as_chunks::<16>();
+    let mut top = [0u32; 16];
+    for block in blocks {
+        for (t, &c) in top.iter_mut().zip(block) {
+            *t = (*t).max(c);
+        }
+    }
+    let top = top.iter().chain(rest).fold(0, |a, &c| a.max(c));
+    (top as usize) < rows || cells.is_empty()
 }
 
 #[inline(always)]

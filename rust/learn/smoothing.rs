@@ -67,6 +67,7 @@ pub fn neighbour_step(residues: &[u32], inputs: usize, layers: usize) -> usize {
 /// `fine`: along input `i` layer `l` sits in cell `b_i + [r_{l,i} + g_i >= m]`, so the two
 /// lower corners are `([r_a + g >= m] - [r_b + g >= m]) m - (r_a - r_b)` fine steps apart.
 /// Input by input over contiguous residues (the loop vectorises).
+#[inline(always)]
 fn mark_apart(
     residues: &[u32],
     fine: &[u32],
@@ -75,14 +76,15 @@ fn mark_apart(
     edges: usize,
     apart: &mut [bool],
 ) {
-    let m = i64::from(layers as u32);
+    // In i32 (m <= 2^20, so |d| < 2 m fits), which vectorises twice as wide as i64.
+    let m = layers as i32;
     apart[..edges].fill(false);
     for (i, &g) in fine.iter().enumerate() {
         let res = &residues[i * layers..(i + 1) * layers];
-        let threshold = m - i64::from(g);
+        let threshold = m - g as i32;
         let one = |ra: u32, rb: u32| {
-            let (ra, rb) = (i64::from(ra), i64::from(rb));
-            let carry = |r: i64| i64::from(r >= threshold);
+            let (ra, rb) = (ra as i32, rb as i32);
+            let carry = |r: i32| i32::from(r >= threshold);
             let d = (carry(ra) - carry(rb)) * m - (ra - rb);
             2 * d.abs() >= m
         };
@@ -133,7 +135,9 @@ impl Smoother {
 
     /// Computes `dJ_k/dw` at the active cells of `active` (indexed on `cmac`), per layer, with
     /// the gradient of every layer that shares a cell added into the cell's first layer (the
-    /// layer whose multiplicity is nonzero). No allocation.
+    /// layer whose multiplicity is nonzero). No allocation. Inlined into the learner, so it
+    /// is compiled with the learner's instruction set.
+    #[inline(always)]
     pub fn gradient(&mut self, cmac: &Cmac, active: &ActiveCells) -> &[f64] {
         let (m, k) = (cmac.layers(), cmac.outputs());
         let (cells, mult) = (active.cells(), active.multiplicity());
@@ -150,7 +154,11 @@ impl Smoother {
             if self.apart[a] {
                 continue;
             }
-            let b = (a + self.step) % m;
+            let b = if a + self.step < m {
+                a + self.step
+            } else {
+                a + self.step - m
+            };
             self.pairs += 1;
             let (ca, cb) = (cells[a] as usize * k, cells[b] as usize * k);
             for j in 0..k {
