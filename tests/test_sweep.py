@@ -46,9 +46,11 @@ class CountingExecutor(ThreadPoolExecutor):
     def __init__(self, workers: int = 2) -> None:
         super().__init__(max_workers=workers)
         self.submitted = 0
+        self.configs: list[dict[str, object]] = []
 
     def submit(self, fn, /, *args, **kwargs):  # type: ignore[no-untyped-def]
         self.submitted += 1
+        self.configs.append(args[0])
         return super().submit(fn, *args, **kwargs)
 
 
@@ -137,6 +139,22 @@ def test_default_executor_falls_back_to_a_process_pool(monkeypatch) -> None:
         assert ex._max_workers == 2
     finally:
         ex.shutdown()
+
+
+def test_the_costliest_runs_are_submitted_first(base) -> None:
+    # Same rate and size: the order follows the update's cost (smoothing, output smoothing,
+    # projection, e-modification, the fused sigma rule); the table keeps the points' order.
+    points = [{"robust": "sigma", "w_max": 0.0, "smoothing": 0.0},
+              {"robust": "e_mod", "w_max": 0.0, "smoothing": 0.0},
+              {"robust": "smoothing", "w_max": 0.0, "smoothing": 0.01},
+              {"robust": "projection", "w_max": 0.15, "smoothing": 0.0},
+              {"robust": "output_smoothing", "w_max": 0.0, "smoothing": 5.0}]
+    with CountingExecutor(1) as ex:
+        table = na.sweep(base, points=points, trials=1, executor=ex)
+    assert [c["robust"] for c in ex.configs] == ["smoothing", "output_smoothing", "projection",
+                                                  "e_mod", "sigma"]
+    assert [r["robust"] for r in table] == [p["robust"] for p in points]
+    assert all(r["error"] is None for r in table)
 
 
 # --- resuming ----------------------------------------------------------------------------------

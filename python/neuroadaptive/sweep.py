@@ -471,14 +471,26 @@ def _read_existing(path: Path, columns: Sequence[str], sweep_id: str, swept: Seq
     return done
 
 
+#: The cost of one network update under each robust modification relative to the fused delta
+#: rule with sigma-modification: the network's share of a 20 s trial of experiment 4 (50 Hz,
+#: m = 400), measured on the 2-core development machine (2026-12-16). Only the order in which
+#: a sweep submits its runs depends on it.
+_UPDATE_COST = {"sigma": 1.0, "e_mod": 1.8, "deadzone": 1.8, "projection": 2.4,
+                "output_smoothing": 2.9, "smoothing": 4.6}
+
+
 def _work(config: dict[str, Any]) -> float:
     """What orders the submissions: network cycles per second times layers (a fitted network
-    counts as the paper's 400 layers); the fast loop costs every run the same."""
+    counts as the paper's 400 layers) times the update's relative cost (`_UPDATE_COST`; an
+    integrated rule at least 2, the general path); the fast loop costs every run the same."""
     layers = config.get("layers")
     m = layers if isinstance(layers, int) and not isinstance(layers, bool) else 400
     freq = config.get("frequency_hz")
     hz = float(freq) if isinstance(freq, int | float) else 50.0
-    return hz * m
+    cost = _UPDATE_COST.get(str(config.get("robust", "sigma")), 2.0)
+    if config.get("update", "delta") != "delta":
+        cost = max(cost, 2.0)
+    return hz * m * cost
 
 
 # The process-wide local clusters, by worker count: started by the first sweep that needs one,
