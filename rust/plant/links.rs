@@ -247,8 +247,9 @@ impl Friction {
         let mut d = self.viscous.component_mul(v);
         if self.has_coulomb() {
             let inv_w = 1.0 / self.width;
-            d[0] += self.coulomb[0] * tanh(v[0] * inv_w);
-            d[1] += self.coulomb[1] * tanh(v[1] * inv_w);
+            let t = tanh2([v[0] * inv_w, v[1] * inv_w]);
+            d[0] += self.coulomb[0] * t[0];
+            d[1] += self.coulomb[1] * t[1];
         }
         d
     }
@@ -256,7 +257,7 @@ impl Friction {
 
 /// Beyond `|x| = TANH_SATURATION`, `tanh(x)` is `+-1` to within `2 e^-22 = 5.6e-10`.
 const TANH_SATURATION: f64 = 11.0;
-/// Numerator of [`tanh`] in `t = (x / 11)^2`, lowest power first.
+/// Numerator of [`tanh2`] in `t = (x / 11)^2`, lowest power first.
 const TANH_P: [f64; 7] = [
     0.9999999999752502,
     17.21960533178457,
@@ -266,7 +267,7 @@ const TANH_P: [f64; 7] = [
     1.946893238796776,
     -0.04628357775653067,
 ];
-/// Denominator of [`tanh`] in `t = (x / 11)^2`, lowest power first.
+/// Denominator of [`tanh2`] in `t = (x / 11)^2`, lowest power first.
 const TANH_Q: [f64; 6] = [
     1.0,
     57.55293863330544,
@@ -281,25 +282,41 @@ const TANH_Q: [f64; 6] = [
 /// `|x| = 11`: within 3e-11 relative of `f64::tanh` on `|x| <= 11` and 6e-10 beyond (the
 /// tests check 1e-9 everywhere). Estrin's scheme, plain multiplies and adds in a fixed order (no FMA), so the
 /// same bits on every processor; one division instead of libm's `expm1` and a division.
+///
+/// Both joints at once: the same operations lane by lane (the same bits as one at a time),
+/// without branches, so they pair into two-lane instructions and one division.
 #[inline]
-fn tanh(x: f64) -> f64 {
-    if x.abs() >= TANH_SATURATION {
-        return x.signum();
-    }
-    let t = x * x * (1.0 / (TANH_SATURATION * TANH_SATURATION));
-    // Estrin's scheme: short dependency chains (an RK4 stage waits on this latency).
+fn tanh2(x: [f64; 2]) -> [f64; 2] {
     let (p, q) = (&TANH_P, &TANH_Q);
-    let t2 = t * t;
-    let t4 = t2 * t2;
-    let num = (p[0] + p[1] * t) + (p[2] + p[3] * t) * t2 + ((p[4] + p[5] * t) + p[6] * t2) * t4;
-    let den = (q[0] + q[1] * t) + (q[2] + q[3] * t) * t2 + (q[4] + q[5] * t) * t4;
-    x * num / den
+    let mut out = [0.0; 2];
+    for (o, &x) in out.iter_mut().zip(&x) {
+        let t = x * x * (1.0 / (TANH_SATURATION * TANH_SATURATION));
+        // Estrin's scheme: short dependency chains (an RK4 stage waits on this latency).
+        let t2 = t * t;
+        let t4 = t2 * t2;
+        let num = (p[0] + p[1] * t) + (p[2] + p[3] * t) * t2 + ((p[4] + p[5] * t) + p[6] * t2) * t4;
+        let den = (q[0] + q[1] * t) + (q[2] + q[3] * t) * t2 + (q[4] + q[5] * t) * t4;
+        let r = x * num / den;
+        // Saturated: the sign; the rational value above is discarded.
+        *o = if x.abs() >= TANH_SATURATION {
+            x.signum()
+        } else {
+            r
+        };
+    }
+    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    fn tanh(x: f64) -> f64 {
+        let [a, b] = tanh2([x, -x]);
+        assert_eq!(a.to_bits(), (-b).to_bits(), "odd, lane by lane alike");
+        a
+    }
 
     #[test]
     fn mass_matrix_matches_the_textbook_closed_form() {
