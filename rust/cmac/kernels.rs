@@ -35,34 +35,38 @@ pub(super) fn padded(salts: &[u32]) -> Vec<u32> {
     out
 }
 
+/// What the indexing loop reads: the residues in its order ([`carry_table`]), each input's
+/// threshold `t_i = m - g_i` and multiplier `R_i`, the salts ([`padded`]), the key's base
+/// `sum_i b_i R_i` and the memory size `M`.
+pub(super) struct Carries<'a> {
+    pub table: &'a [u32],
+    pub thresholds: &'a [u32],
+    pub multipliers: &'a [u32],
+    pub salts: &'a [u32],
+    pub base: u32,
+    pub memory: u32,
+}
+
 /// For every layer `l`: `key_l = base + sum_i [r_{l,i} >= t_i] R_i (mod 2^32)` (a layer moves
 /// to the next cell along input `i` when its residue reaches the threshold `t_i = m - g_i`),
 /// then `cells[l] = physical_cell(key_l, salts[l], memory)`. The portable reference.
-fn locate_portable(
-    cells: &mut [u32],
-    table: &[u32],
-    thresholds: &[u32],
-    multipliers: &[u32],
-    salts: &[u32],
-    base: u32,
-    memory: u32,
-) {
-    let n = thresholds.len();
-    let (blocks, _) = table.as_chunks::<LANES>();
-    let (salts, _) = salts.as_chunks::<LANES>();
+fn locate_portable(cells: &mut [u32], c: &Carries<'_>) {
+    let n = c.thresholds.len();
+    let (blocks, _) = c.table.as_chunks::<LANES>();
+    let (salts, _) = c.salts.as_chunks::<LANES>();
     for ((out, block), salt) in cells
         .chunks_mut(LANES)
         .zip(blocks.chunks_exact(n))
         .zip(salts)
     {
         for (j, cell) in out.iter_mut().enumerate() {
-            let mut key = base;
-            for ((residues, &t), &r) in block.iter().zip(thresholds).zip(multipliers) {
+            let mut key = c.base;
+            for ((residues, &t), &r) in block.iter().zip(c.thresholds).zip(c.multipliers) {
                 if residues[j] >= t {
                     key = key.wrapping_add(r);
                 }
             }
-            *cell = hash::physical_cell(key, salt[j], memory);
+            *cell = hash::physical_cell(key, salt[j], c.memory);
         }
     }
 }
@@ -75,29 +79,21 @@ fn locate_portable(
 /// `cells` (as [`carry_table`] and [`padded`] make them).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn locate_avx2(
-    cells: &mut [u32],
-    table: &[u32],
-    thresholds: &[u32],
-    multipliers: &[u32],
-    salts: &[u32],
-    base: u32,
-    memory: u32,
-) {
+unsafe fn locate_avx2(cells: &mut [u32], c: &Carries<'_>) {
     use std::arch::x86_64::*;
-    let n = thresholds.len();
-    let (blocks, _) = table.as_chunks::<LANES>();
-    let (salts, _) = salts.as_chunks::<LANES>();
+    let n = c.thresholds.len();
+    let (blocks, _) = c.table.as_chunks::<LANES>();
+    let (salts, _) = c.salts.as_chunks::<LANES>();
     let c1 = _mm256_set1_epi32(hash::FMIX_1 as i32);
     let c2 = _mm256_set1_epi32(hash::FMIX_2 as i32);
-    let mem = _mm256_set1_epi64x(i64::from(memory));
+    let mem = _mm256_set1_epi64x(i64::from(c.memory));
     for ((out, block), salt) in cells
         .chunks_mut(LANES)
         .zip(blocks.chunks_exact(n))
         .zip(salts)
     {
-        let mut key = [_mm256_set1_epi32(base as i32); 2];
-        for ((residues, &t), &r) in block.iter().zip(thresholds).zip(multipliers) {
+        let mut key = [_mm256_set1_epi32(c.base as i32); 2];
+        for ((residues, &t), &r) in block.iter().zip(c.thresholds).zip(c.multipliers) {
             let (t, r) = (_mm256_set1_epi32(t as i32), _mm256_set1_epi32(r as i32));
             for (half, k) in key.iter_mut().enumerate() {
                 // SAFETY: `residues` is 16 u32; each half reads 8 of them.
@@ -130,29 +126,21 @@ unsafe fn locate_avx2(
 /// The physical cell of every layer (see [`locate_portable`]); `table` from [`carry_table`],
 /// `salts` from [`padded`].
 #[inline]
-pub(super) fn locate(
-    cells: &mut [u32],
-    table: &[u32],
-    thresholds: &[u32],
-    multipliers: &[u32],
-    salts: &[u32],
-    base: u32,
-    memory: u32,
-) {
+pub(super) fn locate(cells: &mut [u32], c: &Carries<'_>) {
     let blocks = cells.len().div_ceil(LANES);
     assert!(
-        table.len() >= blocks * thresholds.len() * LANES
-            && salts.len() >= blocks * LANES
-            && multipliers.len() == thresholds.len(),
+        c.table.len() >= blocks * c.thresholds.len() * LANES
+            && c.salts.len() >= blocks * LANES
+            && c.multipliers.len() == c.thresholds.len(),
         "carry table, salts and multipliers must cover every block"
     );
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor supports AVX2 (checked on the line above) and the tables cover
         // every block (asserted above).
-        return unsafe { locate_avx2(cells, table, thresholds, multipliers, salts, base, memory) };
+        return unsafe { locate_avx2(cells, c) };
     }
-    locate_portable(cells, table, thresholds, multipliers, salts, base, memory)
+    locate_portable(cells, c)
 }
 
 #[cfg(test)]
@@ -183,18 +171,26 @@ mod tests {
                 })
                 .collect();
             let (table, salts) = (carry_table(&residues, n, m), padded(&salts));
+            let c = Carries {
+                table: &table,
+                thresholds: &t,
+                multipliers: &r,
+                salts: &salts,
+                base: 11,
+                memory: 40_000,
+            };
             let mut cells = vec![0u32; m];
-            locate_portable(&mut cells, &table, &t, &r, &salts, 11, 40_000);
+            locate_portable(&mut cells, &c);
             assert_eq!(cells, expect, "portable, m = {m}");
             cells.fill(0);
-            locate(&mut cells, &table, &t, &r, &salts, 11, 40_000);
+            locate(&mut cells, &c);
             assert_eq!(cells, expect, "dispatched, m = {m}");
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
                 cells.fill(0);
                 // SAFETY: AVX2 is checked on the line above; the tables come from
                 // `carry_table` and `padded`.
-                unsafe { locate_avx2(&mut cells, &table, &t, &r, &salts, 11, 40_000) };
+                unsafe { locate_avx2(&mut cells, &c) };
                 assert_eq!(cells, expect, "AVX2, m = {m}");
             }
         }

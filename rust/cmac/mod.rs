@@ -421,15 +421,15 @@ impl Cmac {
             // Layer l moves to the next cell when r_{l,i} + g >= m.
             active.thresholds[i] = (m64 - g) as u32;
         }
-        kernels::locate(
-            &mut active.cells,
-            &self.carry_table,
-            &active.thresholds,
-            &self.multipliers,
-            &self.salts,
+        let carries = kernels::Carries {
+            table: &self.carry_table,
+            thresholds: &active.thresholds,
+            multipliers: &self.multipliers,
+            salts: &self.salts,
             base,
-            self.memory as u32,
-        );
+            memory: self.memory as u32,
+        };
+        kernels::locate(&mut active.cells, &carries);
         active.deduplicated = false;
     }
 

@@ -62,6 +62,17 @@ struct Sample {
     len: usize,
 }
 
+/// One update's arguments, after their checks (`norm` = `||zeta||`).
+#[derive(Debug, Clone, Copy)]
+struct Args<'a> {
+    zeta: &'a [f64],
+    gamma: f64,
+    nu: f64,
+    norm: f64,
+    h: f64,
+    learn: &'a [bool],
+}
+
 /// Applies a weight-update rule with a robust modification to a [`Cmac`], keeping the
 /// integrand's past samples.
 #[derive(Debug, Clone)]
@@ -186,13 +197,21 @@ impl Learner {
         }
         cmac.check_update(active, zeta, gamma, nu, learn)?;
         let norm = zeta.iter().map(|z| z * z).sum::<f64>().sqrt();
+        let args = Args {
+            zeta,
+            gamma,
+            nu,
+            norm,
+            h,
+            learn,
+        };
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor supports AVX2 (checked on the line above).
-            unsafe { self.modified_avx2(cmac, active, zeta, gamma, nu, norm, h, learn) };
+            unsafe { self.modified_avx2(cmac, active, &args) };
             return Ok(());
         }
-        self.modified_any(cmac, active, zeta, gamma, nu, norm, h, learn);
+        self.modified_any(cmac, active, &args);
         Ok(())
     }
 
@@ -202,61 +221,36 @@ impl Learner {
     /// The processor must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn modified_avx2(
-        &mut self,
-        cmac: &mut Cmac,
-        active: &ActiveCells,
-        zeta: &[f64],
-        gamma: f64,
-        nu: f64,
-        norm: f64,
-        h: f64,
-        learn: &[bool],
-    ) {
-        self.modified_any(cmac, active, zeta, gamma, nu, norm, h, learn)
+    unsafe fn modified_avx2(&mut self, cmac: &mut Cmac, active: &ActiveCells, args: &Args<'_>) {
+        self.modified_any(cmac, active, args)
     }
 
     /// [`Self::modified`] compiled for the common output counts (the row loops unroll), else
     /// for any.
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn modified_any(
-        &mut self,
-        cmac: &mut Cmac,
-        active: &ActiveCells,
-        zeta: &[f64],
-        gamma: f64,
-        nu: f64,
-        norm: f64,
-        h: f64,
-        learn: &[bool],
-    ) {
+    fn modified_any(&mut self, cmac: &mut Cmac, active: &ActiveCells, args: &Args<'_>) {
         match self.outputs {
-            1 => self.modified::<1>(cmac, active, zeta, gamma, nu, norm, h, learn),
-            2 => self.modified::<2>(cmac, active, zeta, gamma, nu, norm, h, learn),
-            3 => self.modified::<3>(cmac, active, zeta, gamma, nu, norm, h, learn),
-            4 => self.modified::<4>(cmac, active, zeta, gamma, nu, norm, h, learn),
-            6 => self.modified::<6>(cmac, active, zeta, gamma, nu, norm, h, learn),
-            _ => self.modified::<0>(cmac, active, zeta, gamma, nu, norm, h, learn),
+            1 => self.modified::<1>(cmac, active, args),
+            2 => self.modified::<2>(cmac, active, args),
+            3 => self.modified::<3>(cmac, active, args),
+            4 => self.modified::<4>(cmac, active, args),
+            6 => self.modified::<6>(cmac, active, args),
+            _ => self.modified::<0>(cmac, active, args),
         }
     }
 
     /// The update of [`Self::update`] after its checks, for `K` outputs (`K = 0`: any number,
     /// read from the learner).
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn modified<const K: usize>(
-        &mut self,
-        cmac: &mut Cmac,
-        active: &ActiveCells,
-        zeta: &[f64],
-        gamma: f64,
-        nu: f64,
-        norm: f64,
-        h: f64,
-        learn: &[bool],
-    ) {
+    fn modified<const K: usize>(&mut self, cmac: &mut Cmac, active: &ActiveCells, args: &Args<'_>) {
+        let Args {
+            zeta,
+            gamma,
+            nu,
+            norm,
+            h,
+            learn,
+        } = *args;
         let slot = self.next_slot();
         if self.robust.in_deadzone(norm) {
             // Deadzone: f_k = 0, and no weight changes at this sample (any rule).
