@@ -2,7 +2,8 @@
 //!
 //! 1. `cmac_cycle_14in_400layers_40000cells`: the paper's network (14 inputs, m = 400,
 //!    M = 40,000): indexing alone, and one whole cycle (index once, 6 outputs, one update) with
-//!    the delta rule (eq. 36) and each integrated rule (eq. 12).
+//!    the delta rule (eq. 36) and each integrated rule (eq. 12), and the delta rule under
+//!    output smoothing (the `robust` preset) and under weight smoothing.
 //! 2. `cmac_cycle_sizes/<m>`: the delta-rule cycle at m = 50, 100, 200, ... (doubling) with
 //!    M = max(40,000, 100 m) cells, until a cycle exceeds the longest period (0.04 s) or the
 //!    next size would need more than 2^24 cells (m = 102,400 is the last).
@@ -17,7 +18,7 @@
 use _core::bench::{
     self, memory_for, Gather, NetworkCycle, Sizing, FRACTIONS, MAX_MEMORY, PERIODS_S,
 };
-use _core::learn::UpdateRule;
+use _core::learn::{Modification, Robust, UpdateRule};
 use _core::Error;
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::cell::Cell;
@@ -58,6 +59,17 @@ fn paper_network(c: &mut Criterion) {
         group.bench_function(rule.name(), |b| {
             b.iter(|| cycle.run().expect("valid cycle"))
         });
+    }
+    // The delta rule under the `robust` preset's output smoothing (gain kappa / h^2 = 5) and
+    // under weight smoothing: the general update, not the fused kernel.
+    for (name, modification, gain) in [
+        ("delta_output_smoothing", Modification::OutputSmoothing, 5.0),
+        ("delta_smoothing", Modification::Smoothing, 0.01),
+    ] {
+        let robust = Robust::new(modification, 0.0, 0.0, gain).expect("valid modification");
+        let mut cycle = NetworkCycle::with_robust(400, 40_000, UpdateRule::Delta, robust)
+            .expect("valid network");
+        group.bench_function(name, |b| b.iter(|| cycle.run().expect("valid cycle")));
     }
     group.finish();
 }

@@ -16,7 +16,7 @@
 
 use crate::cmac::{ActiveCells, Cmac, CmacConfig, MAX_LAYERS};
 use crate::error::{require_finite, require_positive, Error, Result};
-use crate::learn::{Learner, UpdateRule};
+use crate::learn::{Learner, Robust, UpdateRule};
 use std::time::Instant;
 
 /// Inputs of the measured network: the flexible arm's 14 (section 4.4).
@@ -324,6 +324,18 @@ impl NetworkCycle {
         })
     }
 
+    /// The same network updated by `rule` with the robust modification `robust`.
+    pub fn with_robust(
+        layers: usize,
+        memory: usize,
+        rule: UpdateRule,
+        robust: Robust,
+    ) -> Result<NetworkCycle> {
+        let mut cycle = NetworkCycle::new(layers, memory, rule)?;
+        cycle.learner = Learner::with_robust(rule, robust, &cycle.cmac)?;
+        Ok(cycle)
+    }
+
     fn advance(&mut self) {
         for ((p, &(s, c)), x) in self.phase.iter_mut().zip(&self.step).zip(&mut self.x) {
             *p = (p.0 * c + p.1 * s, p.1 * c - p.0 * s);
@@ -620,6 +632,15 @@ mod tests {
         assert!(c.median_ns(3, 1e5).unwrap() > 0.0);
         let mut t = NetworkCycle::new(50, 40_000, UpdateRule::Simpson).unwrap();
         t.run().unwrap();
+        // Output smoothing through the general update: it runs, and learns other weights.
+        let smooth = Robust::new(crate::learn::Modification::OutputSmoothing, 0.0, 0.0, 5.0);
+        let mut r =
+            NetworkCycle::with_robust(50, memory_for(50), UpdateRule::Delta, smooth.unwrap())
+                .unwrap();
+        for _ in 0..20 {
+            r.run().unwrap();
+        }
+        assert!(r.output().iter().all(|y| y.is_finite()) && r.output()[2] != c.output()[2]);
         let mut g = Gather::new(50, 40_000).unwrap();
         g.run().unwrap();
         // y_0 = c sum_l w: every weight is 1e-3 (i mod 97) in [0, 0.096].

@@ -52,7 +52,8 @@ fn named<T: Copy>(
 
 /// One stored integrand sample: its support and `f` on it (cell-major). The support is the
 /// distinct active cells, then (output smoothing) the cells each moved layer entered and
-/// left; a cell may appear twice, its increments add.
+/// left; a cell may appear twice, its increments add. The delta rule applies each `f` at once
+/// and keeps only the support (for projection): its `f` stays zero.
 #[derive(Debug, Clone)]
 struct Sample {
     /// Room for the support; the first `len` are in use.
@@ -96,6 +97,8 @@ pub struct Learner {
     has_previous: bool,
     /// Scratch: `y_k - y_{k-1}` with the current weights.
     change: Vec<f64>,
+    /// Scratch: one row of `f` (the delta rule), then the output smoothing's two increments.
+    row: Vec<f64>,
 }
 
 impl Learner {
@@ -134,6 +137,7 @@ impl Learner {
             previous: vec![0; if output_smoothing { m } else { 0 }],
             has_previous: false,
             change: vec![0.0; k],
+            row: vec![0.0; 3 * k],
         })
     }
 
@@ -368,13 +372,18 @@ impl Learner {
         }
         let s = &mut self.ring[slot];
         let (zeta, step) = (&zeta[..k], &self.step[..k]);
+        let (scratch, rest) = self.row.split_at_mut(k);
         let mut n = 0;
         let layers = cells.iter().zip(active.multiplicity()).enumerate();
         for (l, (&cell, &p)) in layers.filter(|(_, (_, &p))| p > 0) {
             let phi = f64::from(p) * c;
             let row = &w[cell as usize * k..][..k];
             s.cells[n] = cell;
-            let fk = &mut s.f[n * k..][..k];
+            let fk = if direct {
+                &mut scratch[..]
+            } else {
+                &mut s.f[n * k..][..k]
+            };
             match smooth {
                 None => integrand::<K>(fk, gamma, phi, zeta, leak, row),
                 Some((grad, gain)) => {
@@ -393,16 +402,19 @@ impl Learner {
             if self.has_previous {
                 // -gamma s dJ/dw: -gamma s c (y_k - y_{k-1}) on an entered cell, + on a left one.
                 let push = gamma * gain * c * c;
+                let (entered, left) = rest.split_at_mut(k);
+                scaled::<K>(entered, -push, change);
+                scaled::<K>(left, push, change);
                 for (&now, &before) in cells.iter().zip(&self.previous) {
                     if now == before {
                         continue;
                     }
-                    for (cell, sign) in [(now, -push), (before, push)] {
+                    for (cell, f) in [(now, &*entered), (before, &*left)] {
                         s.cells[n] = cell;
-                        let fk = &mut s.f[n * k..][..k];
-                        scaled::<K>(fk, sign, change);
                         if direct {
-                            add_product::<K>(&mut w[cell as usize * k..][..k], step, fk);
+                            add_product::<K>(&mut w[cell as usize * k..][..k], step, f);
+                        } else {
+                            s.f[n * k..][..k].copy_from_slice(f);
                         }
                         n += 1;
                     }
