@@ -107,7 +107,7 @@ def inputs(n: int) -> np.ndarray:
     return 0.9 * np.sin(0.013 * t * (1.0 + 0.1 * np.arange(N_IN))[None, :])
 
 
-def compare_cycle(repeats: int) -> tuple[float, float]:
+def compare_cycle(repeats: int) -> tuple[float, float, float]:
     print("1. one CMAC cycle, 14 inputs, m = 400, M = 40,000 (index once, 6 outputs, delta rule)")
     rust = [na.bench.cycle_ns(M, MEM) * 1e-9 for _ in range(repeats)]
     rust_s = statistics.median(rust)
@@ -225,7 +225,7 @@ def compare_plant(repeats: int) -> float:
 # --- 3. a whole trial --------------------------------------------------------------------
 
 
-def compare_trial(repeats: int) -> float:
+def compare_trial(repeats: int) -> tuple[float, float]:
     print("3. one whole 20 s trial, experiment 4 (2 kHz, m = 400 at 50 Hz, delta rule)")
     cfg = na.paper.experiment(4)
     na.run(cfg, trials=1)  # warm-up
@@ -260,7 +260,7 @@ def compare_trial(repeats: int) -> float:
         "per trial")
     print(f"  -> Python-driven / Rust = {loop_s / run_s:.0f}x "
           f"({(loop_s - run_s) / cfg.trial_steps * 1e6:.1f} us of Python per 0.5 ms step)")
-    return run_s
+    return run_s, coulomb / run_s
 
 
 # --- 4. the report and the sweeps ------------------------------------------------------------
@@ -290,7 +290,7 @@ if __name__ == "__main__":
 """
 
 
-def compare_sweep() -> None:
+def compare_sweep() -> float:
     """The 8-run sweep (60 trials each) three times in a fresh process per executor, so the
     first of the default executor's runs includes the cluster's cold start."""
     import subprocess
@@ -308,10 +308,13 @@ def compare_sweep() -> None:
             print(f"  {what:<44} " + ", ".join(f"{t:.2f} s" for t in times[mode]), flush=True)
     ratio = [a / b for a, b in zip(times["default"], times["pool"], strict=True)]
     print("  -> default / process pool = " + ", ".join(f"{r:.2f}" for r in ratio))
+    return max(ratio)
 
 
-def compare_report(trials: int) -> None:
-    """`reproduce` against its bound: the sum of its runs' trial times over the cores."""
+def compare_report(trials: int) -> float:
+    """`reproduce` against its bound: the sum of its runs' trial times over the cores (Table 5,
+    the trade-off sweep, the baselines and the long-run summary, whose `LONG_TRIALS` do not
+    depend on `trials`; the fault section's few trials are left out)."""
     import tempfile
     print(f"5. neuroadaptive reproduce (trials = {trials}) against the sum of its trials / cores")
     from neuroadaptive import report
@@ -319,19 +322,26 @@ def compare_report(trials: int) -> None:
         t = time.perf_counter()
         report.reproduce(Path(d) / "out", trials=trials, progress=False)
         wall = time.perf_counter() - t
-    runs = [r.config for r in report.plan(trials, None, dict(na.paper.CALIBRATED_PLANT))]
-    base, _ = report.variant(na.paper.experiment(4, **na.paper.CALIBRATED_PLANT), "learning")
-    runs += [base.replace(frequency_hz=f, layers=m) for f in report.TRADEOFF_GRID["frequency_hz"]
-             for m in report.TRADEOFF_GRID["layers"]]
-    t = time.perf_counter()
-    for c in runs:
+    plant = dict(na.paper.CALIBRATED_PLANT)
+    runs = [(r.config, trials) for r in report.plan(trials, None, plant)]
+    base, _ = report.variant(na.paper.experiment(4, **plant), "learning")
+    runs += [(base.replace(frequency_hz=f, layers=m), trials)
+             for f in report.TRADEOFF_GRID["frequency_hz"] for m in report.TRADEOFF_GRID["layers"]]
+    runs += [(na.paper.baseline(n, **plant), 3) for n in na.paper.BASELINES]
+    runs += [(na.paper.variant(na.paper.experiment(4, **plant), v), report.LONG_TRIALS)
+             for v in na.paper.VARIANTS]
+    serial = 0.0
+    for c, n in runs:
+        t = time.perf_counter()
         na.run(c, trials=1)
-    serial = (time.perf_counter() - t) * trials
+        serial += (time.perf_counter() - t) * n
     cores = os.cpu_count() or 1
+    total = sum(n for _, n in runs)
     row("report", "neuroadaptive.report.reproduce", wall, 0.0, "per report")
-    row("report", f"  sum of its {len(runs)} runs' trials (one trial each, x {trials}) / {cores}",
+    row("report", f"  its {len(runs)} runs, {total} trials (one timed per run) / {cores} cores",
         serial / cores, 0.0, "bound")
     print(f"  -> reproduce / bound = {wall / (serial / cores):.2f}")
+    return wall
 
 
 def main() -> None:
@@ -340,18 +350,23 @@ def main() -> None:
           f"load average {os.getloadavg()[0]:.2f}, Python {sys.version.split()[0]}, "
           f"{time.strftime('%Y-%m-%d')}; medians of {repeats} repeats")
     cycle, numpy_cycle, from_python = compare_cycle(repeats)
-    step = compare_plant(repeats)
-    trial = compare_trial(repeats)
-    compare_sweep()
-    compare_report(int(os.environ.get("COMPARE_REPORT_TRIALS", "150")))
-    print("targets:")
-    print(f"  cycle at m = 400 <= 1 us: {fmt(cycle)} ({'met' if cycle <= 1e-6 else 'not met'});"
-          f" >= 100x numpy: {numpy_cycle / cycle:.0f}x "
-          f"({'met' if numpy_cycle / cycle >= 100 else 'not met'})")
-    print(f"  from Python >= 25x numpy: {numpy_cycle / from_python:.0f}x "
-          f"({'met' if numpy_cycle / from_python >= 25 else 'not met'})")
-    print(f"  RK4 step <= 200 ns: {fmt(step)} ({'met' if step <= 200e-9 else 'not met'})")
-    print(f"  trial <= 10 ms: {fmt(trial)} ({'met' if trial <= 10e-3 else 'not met'})")
+    compare_plant(repeats)
+    trial, coulomb = compare_trial(repeats)
+    sweep_ratio = compare_sweep()
+    report_s = compare_report(int(os.environ.get("COMPARE_REPORT_TRIALS", "150")))
+
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "not met"
+
+    print("targets (speed, round two):")
+    print(f"  CMAC cycle at m = 400 <= 1.5 us: {fmt(cycle)} ({verdict(cycle <= 1.5e-6)})")
+    print(f"  one-index cycle from Python >= 25x numpy: {numpy_cycle / from_python:.0f}x "
+          f"({verdict(numpy_cycle / from_python >= 25)})")
+    print(f"  trial <= 10 ms: {fmt(trial)} ({verdict(trial <= 10e-3)}); Coulomb friction "
+          f"<= 10 % of it: {100 * coulomb:.0f} % ({verdict(coulomb <= 0.10)})")
+    print(f"  reproduce <= 25 s: {fmt(report_s)} ({verdict(report_s <= 25.0)})")
+    print(f"  sweep within 10 % of the process pool: worst {sweep_ratio:.2f} "
+          f"({verdict(sweep_ratio <= 1.10)})")
 
 
 if __name__ == "__main__":
