@@ -309,9 +309,19 @@ impl NetworkCycle {
     /// A network of `layers` layers and `memory` cells (14 inputs, 6 outputs, the paper's
     /// `q`, norm and seed) updated by `rule` (`gamma = 0.2`, `nu = 2`, `h = 0.02` s).
     pub fn new(layers: usize, memory: usize, rule: UpdateRule) -> Result<NetworkCycle> {
+        NetworkCycle::with_robust(layers, memory, rule, Robust::SIGMA)
+    }
+
+    /// The same network updated by `rule` with the robust modification `robust`.
+    pub fn with_robust(
+        layers: usize,
+        memory: usize,
+        rule: UpdateRule,
+        robust: Robust,
+    ) -> Result<NetworkCycle> {
         let cmac = network(layers, memory)?;
         let active = cmac.active_cells();
-        let learner = Learner::new(rule, &cmac);
+        let learner = Learner::with_robust(rule, robust, &cmac)?;
         let step = std::array::from_fn(|i| (0.013 * (1.0 + 0.1 * i as f64)).sin_cos());
         Ok(NetworkCycle {
             cmac,
@@ -322,18 +332,6 @@ impl NetworkCycle {
             phase: [(0.0, 1.0); INPUTS],
             step,
         })
-    }
-
-    /// The same network updated by `rule` with the robust modification `robust`.
-    pub fn with_robust(
-        layers: usize,
-        memory: usize,
-        rule: UpdateRule,
-        robust: Robust,
-    ) -> Result<NetworkCycle> {
-        let mut cycle = NetworkCycle::new(layers, memory, rule)?;
-        cycle.learner = Learner::with_robust(rule, robust, &cycle.cmac)?;
-        Ok(cycle)
     }
 
     fn advance(&mut self) {

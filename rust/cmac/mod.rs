@@ -449,15 +449,12 @@ impl Cmac {
         let multiplicity = &mut active.multiplicity[..];
         multiplicity.fill(1);
         for (l, &c) in active.cells.iter().enumerate() {
-            let Some(stamp) = stamps.get_mut(c as usize) else {
-                continue;
-            };
-            let s = *stamp;
+            let s = stamps[c as usize];
             if s >> LAYER_BITS == generation {
                 multiplicity[(s & LAYER_MASK) as usize] += 1;
                 multiplicity[l] = 0;
             } else {
-                *stamp = tag | l as u32;
+                stamps[c as usize] = tag | l as u32;
             }
         }
         active.deduplicated = true;

@@ -247,16 +247,9 @@ impl Learner {
     /// read from the learner).
     #[inline(always)]
     fn modified<const K: usize>(&mut self, cmac: &mut Cmac, active: &ActiveCells, args: &Args<'_>) {
-        let Args {
-            zeta,
-            gamma,
-            nu,
-            norm,
-            h,
-            learn,
-        } = *args;
+        let (h, learn) = (args.h, args.learn);
         let slot = self.next_slot();
-        if self.robust.in_deadzone(norm) {
+        if self.robust.in_deadzone(args.norm) {
             // Deadzone: f_k = 0, and no weight changes at this sample (any rule).
             self.ring[slot].len = 0;
             self.push(slot);
@@ -268,15 +261,7 @@ impl Learner {
         if direct {
             self.set_step(1.0, learn);
         }
-        self.sample::<K>(
-            cmac,
-            active,
-            zeta,
-            gamma,
-            self.robust.leakage(nu, norm),
-            slot,
-            direct,
-        );
+        self.sample::<K>(cmac, active, args, slot, direct);
         self.push(slot);
         let (coefficients, scale): (&[f64], f64) = if direct {
             (&[1.0], 1.0)
@@ -337,19 +322,17 @@ impl Learner {
     /// the weights `w_k` before the update; `direct`: also adds `step f` to each row as soon as
     /// its `f` is known (every `f` still comes from `w_k`: the distinct active cells first, each
     /// read before it moves, then the output smoothing terms, which do not read `w`).
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn sample<const K: usize>(
         &mut self,
         cmac: &mut Cmac,
         active: &ActiveCells,
-        zeta: &[f64],
-        gamma: f64,
-        leak: f64,
+        args: &Args<'_>,
         slot: usize,
         direct: bool,
     ) {
         let k = if K == 0 { self.outputs } else { K };
+        let (gamma, leak) = (args.gamma, self.robust.leakage(args.nu, args.norm));
         let c = cmac.basis_value();
         let gain = self.robust.smoothing;
         let smooth = self
@@ -371,7 +354,7 @@ impl Learner {
             }
         }
         let s = &mut self.ring[slot];
-        let (zeta, step) = (&zeta[..k], &self.step[..k]);
+        let (zeta, step) = (&args.zeta[..k], &self.step[..k]);
         let (scratch, rest) = self.row.split_at_mut(k);
         let mut n = 0;
         let layers = cells.iter().zip(active.multiplicity()).enumerate();
