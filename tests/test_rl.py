@@ -24,6 +24,22 @@ def test_rl_without_the_extra_says_how_to_install_it(monkeypatch: pytest.MonkeyP
     assert 'pip install "neuroadaptive[rl]"' in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("plant", sorted(na.paper.PLANTS))
+def test_the_held_out_fields_make_the_held_out_plant(plant: str) -> None:
+    # The study hands the fields to the environment's reset(options={"plant": ...}), which
+    # checks them as a configuration: they must be the consistent draw (static friction never
+    # below a drawn Coulomb level), and make exactly the held-out plant.
+    from neuroadaptive.envs.study import held_out
+    from neuroadaptive.sweep import UNCERTAIN
+
+    base = na.paper.experiment(4, plant=plant)
+    held, fields = held_out(base)
+    assert base.replace(**fields) == held
+    assert held != base and set(UNCERTAIN) <= set(fields)
+    for s, c in zip(held.rotor_static, held.rotor_coulomb, strict=True):
+        assert s == 0 or s >= c
+
+
 def test_the_adapter_resets_in_the_ending_step_with_the_terminal_observation() -> None:
     pytest.importorskip("stable_baselines3")
     from neuroadaptive.envs import FlexibleArmVectorEnv

@@ -64,9 +64,13 @@ def plant(name: str) -> ExperimentConfig:
 
 
 def held_out(base: ExperimentConfig) -> tuple[ExperimentConfig, dict[str, Any]]:
-    """`base` on the held-out plant, and the drawn fields."""
-    fields = draw(UNCERTAIN, base, HELD_OUT["seed"], HELD_OUT["sample"])
-    return apply_draw(base, fields), fields
+    """`base` on the held-out plant, and the fields that make it: the drawn ones as
+    `apply_draw` made them consistent, and any field that it changed besides (the static
+    friction lifted to a drawn Coulomb level), so that `base.replace(**fields)` is it."""
+    held = apply_draw(base, draw(UNCERTAIN, base, HELD_OUT["seed"], HELD_OUT["sample"]))
+    before, after = base.to_dict(full=True), held.to_dict(full=True)
+    fields = {k: v for k, v in after.items() if v != before[k] or k in UNCERTAIN}
+    return held, fields
 
 
 class _Clock:
