@@ -65,9 +65,11 @@ def _drive(ctrl: na.MultirateController, start: int, stop: int) -> list[bytes]:
 
 
 @pytest.mark.parametrize("update", na.UPDATE_RULES)
-@pytest.mark.parametrize("robust", na.ROBUST_MODIFICATIONS)
+@pytest.mark.parametrize("robust", na.ROBUST_MODIFICATIONS
+                         + ("output_smoothing+error_normalized+projection+credit",))
 def test_controller_resume_is_bit_identical(tmp_path: Path, update: str, robust: str) -> None:
-    cfg = small(update=update, robust=robust, deadzone=1e-4, w_max=0.5, smoothing=0.01)
+    cfg = small(update=update, robust=robust, deadzone=1e-4, w_max=0.5, smoothing=0.01,
+                epsilon=0.5)
     whole = na.MultirateController(cfg.core_config())
     ref = _drive(whole, 0, 300)
     first = na.MultirateController(cfg.core_config())

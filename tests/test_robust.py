@@ -50,7 +50,8 @@ ZETA = np.array([0.5, -1.25])
 
 def test_every_modification_is_exported():
     assert na.ROBUST_MODIFICATIONS == ("sigma", "e_mod", "deadzone", "projection", "smoothing",
-                                       "output_smoothing")
+                                       "output_smoothing", "normalized", "error_normalized",
+                                       "credit")
     assert tuple(na.ROBUST_MODIFICATIONS) == tuple(na._core.ROBUST_MODIFICATIONS)
 
 
@@ -171,6 +172,97 @@ def test_output_smoothing_penalises_the_change_between_samples():
     c.delta_update(x1, ZETA, gamma, nu, robust="output_smoothing", smoothing=s)
     np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-14)
     assert np.count_nonzero(p1 - p0) > 0
+
+
+def test_normalised_rates_scale_the_whole_step():
+    c = small()
+    phi2 = float(np.sum(phi_of(c, X) ** 2))
+    want = sigma_step(c, X, ZETA, 0.2 / (0.5 + phi2), 0.3)
+    c.delta_update(X, ZETA, 0.2, 0.3, robust="normalized", epsilon=0.5)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    c = small()
+    want = sigma_step(c, X, ZETA, 0.2 / (0.5 + np.linalg.norm(ZETA)), 0.3)
+    c.delta_update(X, ZETA, 0.2, 0.3, robust="error_normalized", epsilon=0.5)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+
+
+def test_credit_shares_the_step_by_the_visits():
+    c = small()
+    gamma, nu = 0.2, 0.0
+    learner = na.Learner("delta", c, robust="credit")
+    visits = np.zeros(c.memory)
+    x1 = X + np.array([0.05, 0.0, 0.0])
+    for x in (X, X, x1):
+        cells = c.active(x)
+        shares = 1.0 / (visits[cells] + 1.0)
+        scale = c.layers / shares.sum()
+        gain = np.zeros(c.memory)
+        gain[cells] = gamma * scale / (visits[cells] + 1.0)
+        phi = phi_of(c, x)
+        w = c.weights
+        on = phi > 0
+        want = w.copy()
+        want[on] = w[on] + gain[on, None] * (np.outer(phi[on], ZETA) - nu * w[on])
+        learner.update(x, ZETA, gamma, nu, 1.0)
+        np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-14)
+        visits[np.unique(cells)] += 1
+
+
+def test_compositions_apply_each_part():
+    # Output smoothing, then the projection of every weight the step moved.
+    c = small()
+    x1 = X + np.array([0.013, -0.008, 0.004])
+    gamma, nu, s, bound = 0.2, 0.01, 3.0, 0.15
+    kw = dict(robust=("output_smoothing", "projection"), smoothing=s, w_max=bound)
+    want = sigma_step(c, X, ZETA, gamma, nu)
+    moved = phi_of(c, X) > 0
+    want[moved] = np.clip(want[moved], -bound, bound)
+    c.delta_update(X, ZETA, gamma, nu, **kw)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    w = c.weights
+    p0, p1 = phi_of(c, X), phi_of(c, x1)
+    want = sigma_step(c, x1, ZETA, gamma, nu) - gamma * s * np.outer(p1 - p0, p1 @ w - p0 @ w)
+    moved = (p1 > 0) | (p1 != p0)
+    want[moved] = np.clip(want[moved], -bound, bound)
+    c.delta_update(x1, ZETA, gamma, nu, **kw)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-14)
+    assert np.abs(c.weights[moved]).max() <= bound
+    learner = na.Learner("simpson", small(), robust=("projection", "output_smoothing"),
+                         smoothing=1.0, w_max=0.3)
+    assert learner.robust == ("projection", "output_smoothing")
+    assert na.Learner("delta", small(), robust=["sigma", "projection"], w_max=1.0).robust \
+        == "projection"
+    with pytest.raises(ValueError, match="do not compose"):
+        small().delta_update(X, ZETA, 0.2, 0.0, robust=("smoothing", "output_smoothing"),
+                             smoothing=1.0)
+    with pytest.raises(ValueError, match="do not compose"):
+        na.ExperimentConfig(robust=("smoothing", "output_smoothing"), smoothing=1.0)
+    with pytest.raises(ValueError, match="^w_max:"):
+        na.ExperimentConfig(robust=("output_smoothing", "projection"), smoothing=1.0)
+    # One spelling: a one-name tuple is the name; "+" joins names; order does not matter.
+    cfg = na.ExperimentConfig(robust=("output_smoothing",), smoothing=1.0)
+    assert cfg.robust == "output_smoothing" and cfg == na.ExperimentConfig(
+        robust="output_smoothing", smoothing=1.0)
+    two = na.ExperimentConfig(robust="projection+output_smoothing", smoothing=1.0, w_max=1.0)
+    assert two.robust == ("projection", "output_smoothing") == two.robust_names
+    assert two.core_config()["robust"] == "projection+output_smoothing"
+    assert na.ExperimentConfig.from_dict(two.to_dict()) == two
+
+
+# Experiment 4 in the robust variant of before composition (single-name output smoothing,
+# kappa = 2e-3, nu = 0) on the calibrated plant, 3 trials: per-trial RMS (deg). Measured at
+# bf5f26d; re-pin here after a change of the plant's last bits.
+SINGLE_NAME_PINNED = [1.4061095701620074, 1.383645094304213, 1.2989639323338094]
+
+
+def test_a_single_name_keeps_its_bits():
+    cfg = paper.experiment(4, plant="calibrated").replace(
+        nu=0.0, learn=(False,) * 4 + (True,) * 2, robust="output_smoothing",
+        smoothing=2e-3 * 50.0**2)
+    res = na.run(cfg, trials=len(SINGLE_NAME_PINNED))
+    assert res.rms_deg.tolist() == SINGLE_NAME_PINNED
+    as_tuple = na.run(cfg.replace(robust=("output_smoothing", "sigma")), trials=3)
+    assert as_tuple.rms_deg.tolist() == SINGLE_NAME_PINNED
 
 
 def test_bad_values_name_the_field():

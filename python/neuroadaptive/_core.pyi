@@ -1,6 +1,7 @@
 """Type stubs for the compiled extension `neuroadaptive._core` (checked by mypy.stubtest)."""
 
 import os
+from collections.abc import Sequence
 from typing import final
 
 import numpy as np
@@ -72,10 +73,11 @@ class Cmac:
         nu: float,
         learn: npt.ArrayLike | None = None,
         *,
-        robust: str = "sigma",
+        robust: str | Sequence[str] | None = None,
         deadzone: float = 0.0,
         w_max: float = 0.0,
         smoothing: float = 0.0,
+        epsilon: float = 0.0,
     ) -> None: ...
     @property
     def weights(self) -> npt.NDArray[np.float64]: ...
@@ -126,10 +128,11 @@ class Learner:
         rule: str,
         cmac: Cmac,
         *,
-        robust: str = "sigma",
+        robust: str | Sequence[str] | None = None,
         deadzone: float = 0.0,
         w_max: float = 0.0,
         smoothing: float = 0.0,
+        epsilon: float = 0.0,
     ) -> Learner: ...
     def update(
         self,
@@ -144,7 +147,7 @@ class Learner:
     @property
     def rule(self) -> str: ...
     @property
-    def robust(self) -> str: ...
+    def robust(self) -> str | tuple[str, ...]: ...
     @property
     def samples(self) -> int: ...
     @property

@@ -51,7 +51,7 @@ _LATER_FIELDS: dict[str, Any] = {
     "on_fault": "raise", "max_hold": 20, "max_jump_deg": 2.0, "faults": (),
     "rotor_static": (0.0, 0.0), "stribeck_velocity": 0.02, "spring_damping": (0.0, 0.0),
     "loop_delay": 0, "amplifier_hz": 0.0, "torque_gain": (1.0, 1.0),
-    "norm_reading": "euclidean",
+    "norm_reading": "euclidean", "epsilon": 0.0,
 }
 
 #: The readings of section 4.4's "basis functions normalized such that ||phi|| <= 0.1"
@@ -146,11 +146,15 @@ class ExperimentConfig:
     # robust modification of the update (ROBUST_MODIFICATIONS): "sigma" is eq. (36)'s leakage
     # -nu w; "e_mod" -nu ||zeta|| w; "deadzone" no update while ||zeta|| < deadzone;
     # "projection" |w| <= w_max; "smoothing" neighbouring weights pulled together (gain);
-    # "output_smoothing" the output's change between consecutive samples penalised (gain)
-    robust: str = "sigma"
+    # "output_smoothing" the output's change between consecutive samples penalised (gain);
+    # "normalized" rate gamma / (epsilon + ||phi||^2); "error_normalized" rate
+    # gamma / (epsilon + ||zeta||); "credit" each cell's share by its visits. A tuple of
+    # names composes them (`robust_names`); one name is kept as a str
+    robust: str | tuple[str, ...] = "sigma"
     deadzone: float = 0.0
     w_max: float = 0.0
     smoothing: float = 0.0
+    epsilon: float = 0.0  # the normalisation's floor ("normalized", "error_normalized")
     network: bool = True  # False: mu_k = 0 (Fig. 3's backstepping baseline)
     quantization: int = 10
     memory: int = 40_000
@@ -227,6 +231,7 @@ class ExperimentConfig:
         object.__setattr__(self, "learn", tuple(bool(v) for v in self.learn))
         object.__setattr__(self, "notes", tuple(self.notes))
         object.__setattr__(self, "faults", _fault_injection(self.faults))
+        object.__setattr__(self, "robust", _robust(self.robust))
         _choice("on_fault", self.on_fault, FAULT_POLICIES)
         for name, hi in (("max_hold", None), ("loop_delay", 16)):
             v = getattr(self, name)
@@ -247,7 +252,6 @@ class ExperimentConfig:
             raise ValueError(f"torque_gain: must be > 0, got {self.torque_gain!r}")
         _choice("update", self.update, UPDATE_RULES)
         _choice("norm_reading", self.norm_reading, NORM_READINGS)
-        _choice("robust", self.robust, ROBUST_MODIFICATIONS)
         _choice("controller", self.controller, CONTROLLERS)
         _choice("plant", self.plant, ARMS)
         _choice("pid", self.pid, PID_PRESETS)
@@ -262,12 +266,15 @@ class ExperimentConfig:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
-        for name, needed in (("deadzone", ("deadzone",)), ("w_max", ("projection",)),
-                             ("smoothing", ("smoothing", "output_smoothing"))):
+        for name, needed in ROBUST_PARAMETERS.items():
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: must be finite and >= 0, got {v!r}")
-            if self.robust in needed and v <= 0:
+            users = [m for m in self.robust_names if m in needed]
+            if len(users) > 1:
+                raise ValueError(f"robust: {' and '.join(map(repr, users))} share {name} and "
+                                 f"do not compose")
+            if users and v <= 0:
                 raise ValueError(f"{name}: must be > 0 with robust={self.robust!r}, got {v!r}")
         for name in ("gamma", "nu", "payload", "payload_distance", "payload_inertia",
                      "amplifier_hz"):
@@ -319,6 +326,11 @@ class ExperimentConfig:
         if names - set(_LATER_FIELDS) <= set(data):
             data = {**{k: v for k, v in _LATER_FIELDS.items() if k not in data}, **data}
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+    @property
+    def robust_names(self) -> tuple[str, ...]:
+        """The robust modifications as a tuple of names (`("sigma",)` for plain sigma)."""
+        return self.robust if isinstance(self.robust, tuple) else (self.robust,)
 
     @property
     def period_steps(self) -> int:
@@ -384,10 +396,11 @@ class ExperimentConfig:
             "gamma": self.gamma,
             "nu": self.nu,
             "learn": list(self.learn),
-            "robust": self.robust,
+            "robust": "+".join(self.robust_names),
             "deadzone": float(self.deadzone),
             "w_max": float(self.w_max),
             "smoothing": float(self.smoothing),
+            "epsilon": float(self.epsilon),
             "amplitude": tuple(math.radians(a) for a in self.amplitude_deg),
             "period": self.period_s,
             "filter": (self.filter_omega_f, self.filter_zeta),
@@ -442,6 +455,31 @@ def _core_faults(faults: tuple[tuple[str, float | int], ...]) -> dict[str, Any] 
     spec = dict(faults)
     return {"drop": spec["drop"], "glitch": spec["glitch"], "late": spec["late"],
             "glitch_size": math.radians(spec["glitch_deg"]), "seed": int(spec["seed"])}
+
+
+#: The parameters of the robust modifications: name -> the modifications that use it (each
+#: must be > 0 when one of them is chosen; two that share one do not compose).
+ROBUST_PARAMETERS: dict[str, tuple[str, ...]] = {
+    "deadzone": ("deadzone",), "w_max": ("projection",),
+    "smoothing": ("smoothing", "output_smoothing"),
+    "epsilon": ("normalized", "error_normalized"),
+}
+
+
+def _robust(value: Any) -> str | tuple[str, ...]:
+    """`robust` in its one spelling: a name, or a tuple of two or more names that compose, in
+    ROBUST_MODIFICATIONS' order, without "sigma" (every modification's base law) or repeats;
+    a sequence of one name is that name, so a one-name tuple is the same configuration. A str
+    may join names with "+" (as the core's parameter dict and the command line's --set do)."""
+    names = tuple(value.split("+")) if isinstance(value, str) else tuple(value) \
+        if isinstance(value, tuple | list) else None
+    if names is None or not all(isinstance(n, str) for n in names):
+        raise ValueError(f"robust: must be a name or a tuple of names of "
+                         f"{', '.join(map(repr, ROBUST_MODIFICATIONS))}, got {value!r}")
+    for n in names:
+        _choice("robust", n, ROBUST_MODIFICATIONS)
+    kept = tuple(m for m in ROBUST_MODIFICATIONS if m in names and m != "sigma")
+    return kept if len(kept) > 1 else kept[0] if kept else "sigma"
 
 
 def _choice(name: str, value: object, allowed: Iterable[str]) -> None:

@@ -8,7 +8,7 @@ use super::faults::{FaultPolicy, OnFault};
 use super::multirate::{Arm, ControllerConfig, FastLaw, NetworkConfig};
 use super::pid::PidGains;
 use crate::error::Error;
-use crate::learn::{Modification, Robust, UpdateRule};
+use crate::learn::{Robust, UpdateRule};
 use crate::trajectory::Sinusoid;
 use nalgebra::Vector2;
 
@@ -117,11 +117,16 @@ pub fn controller<P: Params>(d: &P) -> Result<ControllerConfig, P::Error> {
             gamma: d.float("gamma")?,
             nu: d.float("nu")?,
             learn: d.flags("learn")?,
-            robust: Robust::new(
-                Modification::from_name(&d.text("robust")?)?,
+            // One name or names joined by "+"; `epsilon` optional (0 when absent).
+            robust: Robust::from_names(
+                &d.text("robust")?,
                 d.float("deadzone")?,
                 d.float("w_max")?,
                 d.float("smoothing")?,
+                match d.has("epsilon")? {
+                    true => d.float("epsilon")?,
+                    false => 0.0,
+                },
             )?,
         }),
         false => None,

@@ -99,6 +99,8 @@ pub struct Learner {
     change: Vec<f64>,
     /// Scratch: one row of `f` (the delta rule), then the output smoothing's two increments.
     row: Vec<f64>,
+    /// Credit assignment: how often each cell has been updated (empty without it).
+    visits: Vec<u32>,
 }
 
 impl Learner {
@@ -138,6 +140,7 @@ impl Learner {
             has_previous: false,
             change: vec![0.0; k],
             row: vec![0.0; 3 * k],
+            visits: vec![0; if robust.credit() { cmac.memory() } else { 0 }],
         })
     }
 
@@ -160,7 +163,8 @@ impl Learner {
         }
     }
 
-    /// Forgets the stored samples (the next update starts up again).
+    /// Forgets the stored samples (the next update starts up again); credit assignment's
+    /// visit counts describe the weights, so they stay.
     pub fn reset(&mut self) {
         self.count = 0;
         self.has_previous = false;
@@ -318,10 +322,12 @@ impl Learner {
         self.count = (self.count + 1).min(self.ring.len());
     }
 
-    /// Samples `f_k = gamma (phi_k zeta_k - leak w_k - s dJ_k/dw)` into ring slot `slot`, from
-    /// the weights `w_k` before the update; `direct`: also adds `step f` to each row as soon as
-    /// its `f` is known (every `f` still comes from `w_k`: the distinct active cells first, each
-    /// read before it moves, then the output smoothing terms, which do not read `w`).
+    /// Samples `f_k = gamma_k (phi_k zeta_k - leak w_k - s dJ_k/dw)` into ring slot `slot`,
+    /// from the weights `w_k` before the update; `direct`: also adds `step f` to each row as
+    /// soon as its `f` is known (every `f` still comes from `w_k`: the distinct active cells
+    /// first, each read before it moves, then the output smoothing terms, which do not read
+    /// `w`). `gamma_k` is `gamma` divided by a normalisation ([`Robust::rate`]) and, with
+    /// credit assignment, scaled per cell by its share (then the cells' visits are counted).
     #[inline(always)]
     fn sample<const K: usize>(
         &mut self,
@@ -332,8 +338,25 @@ impl Learner {
         direct: bool,
     ) {
         let k = if K == 0 { self.outputs } else { K };
-        let (gamma, leak) = (args.gamma, self.robust.leakage(args.nu, args.norm));
         let c = cmac.basis_value();
+        let phi2 = if self.robust.has(Modification::Normalized) {
+            // ||phi_k||^2 over the distinct active cells (a cell two layers hit: phi = 2c).
+            let p2: u32 = active.multiplicity().iter().map(|&p| p * p).sum();
+            f64::from(p2) * c * c
+        } else {
+            0.0
+        };
+        let gamma = self.robust.rate(args.gamma, phi2, args.norm);
+        let leak = self.robust.leakage(args.nu, args.norm);
+        // Credit assignment: m / sum over the layers of 1 / (visits + 1), the shares' scale.
+        let credit = (!self.visits.is_empty()).then(|| {
+            let cells = active.cells().iter().zip(active.multiplicity());
+            let sum: f64 = cells
+                .filter(|(_, &p)| p > 0)
+                .map(|(&cell, &p)| f64::from(p) / (f64::from(self.visits[cell as usize]) + 1.0))
+                .sum();
+            self.layers as f64 / sum
+        });
         let gain = self.robust.smoothing;
         let smooth = self
             .smoother
@@ -366,6 +389,10 @@ impl Learner {
                 &mut scratch[..]
             } else {
                 &mut s.f[n * k..][..k]
+            };
+            let gamma = match credit {
+                Some(scale) => gamma * scale / (f64::from(self.visits[cell as usize]) + 1.0),
+                None => gamma,
             };
             match smooth {
                 None => integrand::<K>(fk, gamma, phi, zeta, leak, row),
@@ -405,6 +432,14 @@ impl Learner {
             }
             self.previous.copy_from_slice(cells);
             self.has_previous = true;
+        }
+        if credit.is_some() {
+            for (&cell, &p) in cells.iter().zip(active.multiplicity()) {
+                if p > 0 {
+                    let v = &mut self.visits[cell as usize];
+                    *v = v.saturating_add(1);
+                }
+            }
         }
         s.len = n;
     }

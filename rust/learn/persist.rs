@@ -5,7 +5,8 @@
 //! ```text
 //! ring slots R, room per slot, outputs k, layers m (u64 each), head, count (u64),
 //! has_previous (u8), previous cells (m or 0 u32, as the learner keeps them),
-//! then per slot: len (u64), cells (len u32), f (len k f64)
+//! then per slot: len (u64), cells (len u32), f (len k f64);
+//! with credit assignment only: the visit count of every cell (memory u32)
 //! ```
 
 use super::Learner;
@@ -29,6 +30,9 @@ impl Learner {
             w.usize(s.len)
                 .u32s(&s.cells[..s.len])
                 .f64s(&s.f[..s.len * self.outputs]);
+        }
+        if !self.visits.is_empty() {
+            w.u32s(&self.visits);
         }
     }
 
@@ -72,6 +76,9 @@ impl Learner {
                 return Err(r.error("a sample's cell beyond the memory"));
             }
             s.len = len;
+        }
+        if !self.visits.is_empty() {
+            r.u32s_into(&mut self.visits)?;
         }
         self.head = head;
         self.count = count;

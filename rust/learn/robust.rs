@@ -17,7 +17,8 @@ use crate::error::{Error, Result};
 pub enum Modification {
     /// Sigma-modification, eq. (36) / (12): leakage `-nu w` on the active cells
     /// (Ioannou and Kokotovic, 1984). Bounded weights at the cost of a bias toward zero:
-    /// a cell that stays active settles at `w = phi zeta / nu`.
+    /// a cell that stays active settles at `w = phi zeta / nu`. It is the law every other
+    /// modification starts from, so in a composition it adds nothing (the empty set).
     Sigma,
     /// e-modification: leakage scaled by the error, `-nu ||zeta|| w` (Narendra and
     /// Annaswamy, 1987), so the leakage fades as the tracking error does.
@@ -46,20 +47,52 @@ pub enum Modification {
     /// one period (what measurement noise on the inputs teaches) is removed, whichever input
     /// it lies along. Leakage `-nu w` as sigma on top (none with `nu = 0`).
     OutputSmoothing,
+    /// Normalised step (NLMS; Widrow and Hoff's normalised LMS, Haykin, *Adaptive Filter
+    /// Theory*, ch. 7): the rate of the whole integrand at sample `k` is
+    /// `gamma_k = gamma / (epsilon + ||phi_k||^2)`, `||phi_k||^2 = c^2 sum p_i^2` over the
+    /// distinct active cells (`p_i` layers on cell `i`). For a CMAC `||phi_k||^2` is `m c^2`
+    /// but for collisions, so it sets the step per update by the network's geometry
+    /// (`gamma` becomes the fraction of the output error corrected per update), not by the
+    /// plant. Its stability argument is LMS's: `0 < gamma < 2` keeps the a-posteriori output
+    /// error below the a-priori one for a static target.
+    Normalized,
+    /// Error-normalised rate: `gamma_k = gamma / (epsilon + ||zeta_k||)` on the whole
+    /// integrand (the bounded-step, sign-like law of normalised gradient methods; Ioannou and
+    /// Sun, 1996, section 4.3 normalise by the signal size for the same reason). The step of
+    /// the error term is at most `gamma ||phi_k||` whatever the plant's error scale, so a
+    /// large error cannot blow the weights up in one trial, while near convergence
+    /// (`||zeta|| << epsilon`) it is the delta rule with rate `gamma / epsilon`. Stability:
+    /// `gamma_k` lies in `(0, gamma / epsilon]`, so every bound of the law with a constant
+    /// rate at most `gamma / epsilon` holds, and with [`Modification::Projection`] the weights
+    /// are bounded by construction.
+    ErrorNormalized,
+    /// Credit-assigned CMAC (Su, Tao and Hung, "Credit assigned CMAC and its application to
+    /// online learning robust controllers", IEEE Trans. SMC-B 33(2), 2003): each active cell's
+    /// share of the correction is set by how often it has been updated, `f_i`: its integrand is
+    /// scaled by `m (f_i + 1)^-1 / sum_l (f_(c_l) + 1)^-1` (the sum over the m layers, so the
+    /// shares average one and the output moves as with the plain rule), and `f_i` counts the
+    /// updates of cell `i`. Cells that have learned little take most of the correction, so
+    /// what a well-trained cell holds is disturbed less. The counts are learner state (kept in
+    /// checkpoints).
+    Credit,
 }
 
 impl Modification {
     /// Every modification, in order.
-    pub const ALL: [Modification; 6] = [
+    pub const ALL: [Modification; 9] = [
         Modification::Sigma,
         Modification::EMod,
         Modification::Deadzone,
         Modification::Projection,
         Modification::Smoothing,
         Modification::OutputSmoothing,
+        Modification::Normalized,
+        Modification::ErrorNormalized,
+        Modification::Credit,
     ];
 
-    /// The name: `sigma`, `e_mod`, `deadzone`, `projection`, `smoothing`.
+    /// The name: `sigma`, `e_mod`, `deadzone`, `projection`, `smoothing`, `output_smoothing`,
+    /// `normalized`, `error_normalized`, `credit`.
     pub fn name(self) -> &'static str {
         match self {
             Modification::Sigma => "sigma",
@@ -68,16 +101,20 @@ impl Modification {
             Modification::Projection => "projection",
             Modification::Smoothing => "smoothing",
             Modification::OutputSmoothing => "output_smoothing",
+            Modification::Normalized => "normalized",
+            Modification::ErrorNormalized => "error_normalized",
+            Modification::Credit => "credit",
         }
     }
 
     /// The parameter the modification needs (`> 0`), besides the leakage `nu`.
     pub fn parameter(self) -> Option<&'static str> {
         match self {
-            Modification::Sigma | Modification::EMod => None,
+            Modification::Sigma | Modification::EMod | Modification::Credit => None,
             Modification::Deadzone => Some("deadzone"),
             Modification::Projection => Some("w_max"),
             Modification::Smoothing | Modification::OutputSmoothing => Some("smoothing"),
+            Modification::Normalized | Modification::ErrorNormalized => Some("epsilon"),
         }
     }
 
@@ -88,23 +125,76 @@ impl Modification {
             name,
             &Modification::ALL,
             Modification::name,
-            &[("emod", "e_mod")],
+            &[
+                ("emod", "e_mod"),
+                ("nlms", "normalized"),
+                ("normalised", "normalized"),
+                ("error_normalised", "error_normalized"),
+            ],
         )
+    }
+
+    /// The modification's bit in a [`Robust`] set (sigma: none, the empty set).
+    fn bit(self) -> u16 {
+        match self {
+            Modification::Sigma => 0,
+            m => 1 << (m as u16),
+        }
     }
 }
 
-/// A robust modification with its parameters. Only the chosen modification's parameter is
-/// used; every parameter must be finite and `>= 0`, the chosen one `> 0`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The separator of composed names (`"output_smoothing+projection"`).
+pub const SEPARATOR: char = '+';
+
+/// Whether the composition named `names` uses `epsilon` (an unknown name: no; the parse that
+/// follows reports it).
+pub fn uses_epsilon(names: &str) -> bool {
+    names
+        .split(SEPARATOR)
+        .any(|n| Modification::from_name(n).is_ok_and(|m| m.parameter() == Some("epsilon")))
+}
+
+/// A set of robust modifications with their parameters. Every parameter must be finite and
+/// `>= 0`, each chosen modification's `> 0`; only the chosen modifications' parameters are
+/// used. Modifications compose: each acts on its own part of the update (the leakage, the
+/// rate, a gradient term, the switch-off, the projection after the step), in one order for
+/// every rule ([`super::Learner`]). Two that set the same part are refused: smoothing and
+/// output smoothing (one gain), the two normalised rates (one `epsilon`).
+#[derive(Clone, Copy, PartialEq)]
 pub struct Robust {
-    /// Which modification.
-    pub modification: Modification,
+    /// The modifications, one bit each ([`Modification::bit`]); empty: sigma.
+    set: u16,
     /// Deadzone threshold on `||zeta||` (used by [`Modification::Deadzone`]).
     pub deadzone: f64,
     /// Weight bound (used by [`Modification::Projection`]).
     pub w_max: f64,
-    /// Smoothing gain (used by [`Modification::Smoothing`]).
+    /// Smoothing gain (used by [`Modification::Smoothing`], [`Modification::OutputSmoothing`]).
     pub smoothing: f64,
+    /// The normalisation's floor (used by [`Modification::Normalized`],
+    /// [`Modification::ErrorNormalized`]).
+    pub epsilon: f64,
+}
+
+impl std::fmt::Debug for Robust {
+    /// One modification (or none) without `epsilon` prints as the single-modification struct
+    /// always did (`Robust { modification: .., deadzone: .., w_max: .., smoothing: .. }`), so
+    /// the fingerprints of checkpoints written before composition stay the same.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mods: Vec<Modification> = self.modifications().collect();
+        let mut d = f.debug_struct("Robust");
+        match mods[..] {
+            [] if self.epsilon == 0.0 => d.field("modification", &Modification::Sigma),
+            [m] if self.epsilon == 0.0 => d.field("modification", &m),
+            _ => d.field("modifications", &mods),
+        };
+        d.field("deadzone", &self.deadzone)
+            .field("w_max", &self.w_max)
+            .field("smoothing", &self.smoothing);
+        if !(mods.len() <= 1 && self.epsilon == 0.0) {
+            d.field("epsilon", &self.epsilon);
+        }
+        d.finish()
+    }
 }
 
 impl Default for Robust {
@@ -116,10 +206,11 @@ impl Default for Robust {
 impl Robust {
     /// Sigma-modification, the paper's eq. (36): today's behaviour, bit for bit.
     pub const SIGMA: Robust = Robust {
-        modification: Modification::Sigma,
+        set: 0,
         deadzone: 0.0,
         w_max: 0.0,
         smoothing: 0.0,
+        epsilon: 0.0,
     };
 
     /// `modification` with its parameters, validated.
@@ -129,22 +220,101 @@ impl Robust {
         w_max: f64,
         smoothing: f64,
     ) -> Result<Self> {
+        Robust::compose(&[modification], deadzone, w_max, smoothing, 0.0)
+    }
+
+    /// The composition of `modifications` (in any order; repeats and sigma add nothing) with
+    /// their parameters, validated.
+    pub fn compose(
+        modifications: &[Modification],
+        deadzone: f64,
+        w_max: f64,
+        smoothing: f64,
+        epsilon: f64,
+    ) -> Result<Self> {
         let r = Robust {
-            modification,
+            set: modifications.iter().fold(0, |s, m| s | m.bit()),
             deadzone,
             w_max,
             smoothing,
+            epsilon,
         };
         r.validate()?;
         Ok(r)
     }
 
-    /// Checks the parameters; the error names the field.
+    /// The composition named `names`: one name, or names joined by [`SEPARATOR`]
+    /// (`"output_smoothing+projection"`), with their parameters, validated.
+    pub fn from_names(
+        names: &str,
+        deadzone: f64,
+        w_max: f64,
+        smoothing: f64,
+        epsilon: f64,
+    ) -> Result<Self> {
+        let mut mods = [Modification::Sigma; Modification::ALL.len()];
+        let mut n = 0;
+        for name in names.split(SEPARATOR) {
+            if n == mods.len() {
+                return Err(Error::invalid(
+                    "robust",
+                    format!("too many names in {names:?}"),
+                ));
+            }
+            mods[n] = Modification::from_name(name)?;
+            n += 1;
+        }
+        Robust::compose(&mods[..n], deadzone, w_max, smoothing, epsilon)
+    }
+
+    /// The modifications, in [`Modification::ALL`]'s order (none for sigma).
+    pub fn modifications(&self) -> impl Iterator<Item = Modification> + '_ {
+        Modification::ALL
+            .into_iter()
+            .filter(|&m| m.bit() != 0 && self.set & m.bit() != 0)
+    }
+
+    /// The names joined by [`SEPARATOR`] in [`Modification::ALL`]'s order (`"sigma"` for
+    /// none): what [`Robust::from_names`] reads back.
+    pub fn name(&self) -> String {
+        let names: Vec<&str> = self.modifications().map(Modification::name).collect();
+        if names.is_empty() {
+            Modification::Sigma.name().to_string()
+        } else {
+            names.join(&SEPARATOR.to_string())
+        }
+    }
+
+    /// Whether `m` is in the set (sigma: whether the set is empty).
+    pub fn has(&self, m: Modification) -> bool {
+        match m.bit() {
+            0 => self.set == 0,
+            bit => self.set & bit != 0,
+        }
+    }
+
+    /// Checks the parameters and the composition; the error names the field.
     pub fn validate(&self) -> Result<()> {
+        for (a, b) in [
+            (Modification::Smoothing, Modification::OutputSmoothing),
+            (Modification::Normalized, Modification::ErrorNormalized),
+        ] {
+            if self.has(a) && self.has(b) {
+                return Err(Error::invalid(
+                    "robust",
+                    format!(
+                        "{:?} and {:?} share their parameter and do not compose",
+                        a.name(),
+                        b.name()
+                    ),
+                ));
+            }
+        }
         for (name, v) in [
             ("deadzone", self.deadzone),
             ("w_max", self.w_max),
             ("smoothing", self.smoothing),
+            ("epsilon", self.epsilon),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::invalid(
@@ -152,14 +322,13 @@ impl Robust {
                     format!("must be finite and >= 0, got {v}"),
                 ));
             }
-            if self.modification.parameter() == Some(name) && v <= 0.0 {
-                return Err(Error::invalid(
-                    name,
-                    format!(
-                        "must be > 0 with robust = {:?}, got {v}",
-                        self.modification.name()
-                    ),
-                ));
+            if let Some(m) = self.modifications().find(|m| m.parameter() == Some(name)) {
+                if v <= 0.0 {
+                    return Err(Error::invalid(
+                        name,
+                        format!("must be > 0 with robust = {:?}, got {v}", m.name()),
+                    ));
+                }
             }
         }
         Ok(())
@@ -167,36 +336,55 @@ impl Robust {
 
     /// Whether this is plain sigma-modification (the fast path of the delta rule).
     pub fn is_sigma(&self) -> bool {
-        self.modification == Modification::Sigma
+        self.set == 0
     }
 
     /// The leakage rate on the active weights at error norm `norm`: `nu ||zeta||` for
     /// e-modification, `nu` otherwise.
     pub fn leakage(&self, nu: f64, norm: f64) -> f64 {
-        match self.modification {
-            Modification::EMod => nu * norm,
-            _ => nu,
+        if self.has(Modification::EMod) {
+            nu * norm
+        } else {
+            nu
+        }
+    }
+
+    /// The rate of the integrand at a sample: `gamma` divided by the normalisation, if any
+    /// (`phi2` = `||phi_k||^2`, `norm` = `||zeta_k||`).
+    pub fn rate(&self, gamma: f64, phi2: f64, norm: f64) -> f64 {
+        if self.has(Modification::Normalized) {
+            gamma / (self.epsilon + phi2)
+        } else if self.has(Modification::ErrorNormalized) {
+            gamma / (self.epsilon + norm)
+        } else {
+            gamma
         }
     }
 
     /// Whether the update is switched off at error norm `norm` (inside the deadzone).
     pub fn in_deadzone(&self, norm: f64) -> bool {
-        self.modification == Modification::Deadzone && norm < self.deadzone
+        self.has(Modification::Deadzone) && norm < self.deadzone
     }
 
     /// The projection bound, if any.
     pub fn bound(&self) -> Option<f64> {
-        (self.modification == Modification::Projection).then_some(self.w_max)
+        self.has(Modification::Projection).then_some(self.w_max)
     }
 
     /// The smoothing gain, if any.
     pub fn smoothing_gain(&self) -> Option<f64> {
-        (self.modification == Modification::Smoothing).then_some(self.smoothing)
+        self.has(Modification::Smoothing).then_some(self.smoothing)
     }
 
     /// The output-smoothing gain, if any.
     pub fn output_smoothing_gain(&self) -> Option<f64> {
-        (self.modification == Modification::OutputSmoothing).then_some(self.smoothing)
+        self.has(Modification::OutputSmoothing)
+            .then_some(self.smoothing)
+    }
+
+    /// Whether each cell's share is credit-assigned ([`Modification::Credit`]).
+    pub fn credit(&self) -> bool {
+        self.has(Modification::Credit)
     }
 }
 
@@ -242,5 +430,52 @@ mod tests {
         assert_eq!(d.leakage(0.1, 3.0), 0.1);
         assert_eq!(Robust::SIGMA.bound(), None);
         assert!(Robust::SIGMA.is_sigma());
+    }
+
+    #[test]
+    fn compositions_parse_name_and_refuse_shared_parameters() {
+        let r = Robust::from_names("projection+output_smoothing", 0.0, 1.0, 2.0, 0.0).unwrap();
+        assert!(r.has(Modification::Projection) && r.has(Modification::OutputSmoothing));
+        assert!(!r.is_sigma() && !r.has(Modification::Sigma));
+        assert_eq!(r.name(), "projection+output_smoothing");
+        assert_eq!(r.bound(), Some(1.0));
+        assert_eq!(r.output_smoothing_gain(), Some(2.0));
+        assert_eq!(
+            Robust::from_names("sigma+sigma", 0.0, 0.0, 0.0, 0.0).unwrap(),
+            Robust::SIGMA
+        );
+        assert_eq!(Robust::SIGMA.name(), "sigma");
+        let e = Robust::from_names("smoothing+output_smoothing", 0.0, 0.0, 1.0, 0.0);
+        assert!(e.unwrap_err().to_string().contains("do not compose"));
+        let e = Robust::from_names("projection+credit", 0.0, 0.0, 0.0, 0.0);
+        assert!(e.unwrap_err().to_string().starts_with("w_max:"));
+        let e = Robust::from_names("nlms", 0.0, 0.0, 0.0, 0.0);
+        assert!(e.unwrap_err().to_string().starts_with("epsilon:"));
+        let n = Robust::from_names("error_normalised", 0.0, 0.0, 0.0, 0.5).unwrap();
+        assert_eq!(n.rate(1.0, 9.0, 1.5), 0.5);
+        let n = Robust::from_names("normalized", 0.0, 0.0, 0.0, 0.5).unwrap();
+        assert_eq!(n.rate(1.0, 1.5, 9.0), 0.5);
+        assert_eq!(Robust::SIGMA.rate(0.3, 1.5, 9.0), 0.3);
+    }
+
+    #[test]
+    fn one_modification_prints_as_before_composition() {
+        // The derived Debug of the single-modification struct: what checkpoint fingerprints
+        // (the configuration's Debug rendering) of earlier versions hold.
+        let r = Robust::new(Modification::OutputSmoothing, 0.0, 0.0, 5.0).unwrap();
+        assert_eq!(
+            format!("{r:?}"),
+            "Robust { modification: OutputSmoothing, deadzone: 0.0, w_max: 0.0, smoothing: 5.0 }"
+        );
+        assert_eq!(
+            format!("{:?}", Robust::SIGMA),
+            "Robust { modification: Sigma, deadzone: 0.0, w_max: 0.0, smoothing: 0.0 }"
+        );
+        let c = Robust::from_names("output_smoothing+projection", 0.0, 1.0, 5.0, 0.0).unwrap();
+        assert_eq!(
+            format!("{c:?}"),
+            "Robust { modifications: [Projection, OutputSmoothing], deadzone: 0.0, w_max: 1.0, \
+             smoothing: 5.0, epsilon: 0.0 }"
+        );
     }
 }

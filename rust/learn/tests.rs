@@ -120,18 +120,21 @@ fn delta_learner_equals_delta_update() {
 }
 
 fn robust(m: Modification, value: f64) -> Robust {
-    let mut r = Robust {
-        modification: m,
-        ..Robust::SIGMA
+    let param = |name| {
+        if m.parameter() == Some(name) {
+            value
+        } else {
+            0.0
+        }
     };
-    match m {
-        Modification::Deadzone => r.deadzone = value,
-        Modification::Projection => r.w_max = value,
-        Modification::Smoothing => r.smoothing = value,
-        _ => {}
-    }
-    r.validate().unwrap();
-    r
+    Robust::compose(
+        &[m],
+        param("deadzone"),
+        param("w_max"),
+        param("smoothing"),
+        param("epsilon"),
+    )
+    .unwrap()
 }
 
 #[test]

@@ -4,11 +4,12 @@
 use crate::cmac::{
     ActiveCells, Cmac, CmacConfig, MAX_LAYERS, MAX_MEMORY, MAX_OUTPUTS, MAX_QUANTIZATION,
 };
+use crate::learn::robust::SEPARATOR;
 use crate::learn::{Learner, Modification, Robust, UpdateRule};
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 use std::path::PathBuf;
 
 /// `obj` as a C-contiguous float64 array of `ndim` dimensions; any failure is a ValueError
@@ -110,14 +111,52 @@ fn learn_mask(learn: Option<&Bound<'_, PyAny>>, outputs: usize) -> PyResult<Vec<
     }
 }
 
-/// The robust modification named `robust` with its parameters (a ValueError names the field).
-fn robust_arg(robust: &str, deadzone: f64, w_max: f64, smoothing: f64) -> PyResult<Robust> {
-    Ok(Robust::new(
-        Modification::from_name(robust)?,
-        deadzone,
-        w_max,
-        smoothing,
+/// The robust modification(s) `robust` (one name, or a sequence of names that compose; None:
+/// sigma) with their parameters (a ValueError names the field).
+fn robust_arg(
+    robust: Option<&Bound<'_, PyAny>>,
+    deadzone: f64,
+    w_max: f64,
+    smoothing: f64,
+    epsilon: f64,
+) -> PyResult<Robust> {
+    let Some(robust) = robust else {
+        return Ok(Robust::from_names(
+            Modification::Sigma.name(),
+            deadzone,
+            w_max,
+            smoothing,
+            epsilon,
+        )?);
+    };
+    let names = match robust.extract::<String>() {
+        Ok(name) => name,
+        Err(_) => robust
+            .extract::<Vec<String>>()
+            .map_err(|_| {
+                PyValueError::new_err(format!(
+                    "robust: must be a name or a sequence of names, got {robust}"
+                ))
+            })?
+            .join(&SEPARATOR.to_string()),
+    };
+    Ok(Robust::from_names(
+        &names, deadzone, w_max, smoothing, epsilon,
     )?)
+}
+
+/// The robust modifications' names as Python sees them: one name, or a tuple of names.
+fn robust_names(py: Python<'_>, robust: &Robust) -> PyResult<Py<PyAny>> {
+    let names: Vec<&str> = robust.modifications().map(Modification::name).collect();
+    Ok(match names[..] {
+        [] => Modification::Sigma
+            .name()
+            .into_pyobject(py)?
+            .into_any()
+            .unbind(),
+        [one] => one.into_pyobject(py)?.into_any().unbind(),
+        _ => PyTuple::new(py, names)?.into_any().unbind(),
+    })
 }
 
 /// A hashed binary CMAC (section 4.4 of Richert, Masaud and Macnab).
@@ -285,12 +324,17 @@ impl PyCmac {
     /// same cells, so the same weights bit for bit as passing that ``x``); ValueError if
     /// ``output`` was never called. ``zeta`` as a contiguous float64 array is read in place.
     ///
-    /// ``robust`` picks the robust modification (``ROBUST_MODIFICATIONS``): ``"sigma"``
-    /// (the leakage above, the default), ``"e_mod"`` (leakage ``nu ||zeta|| w``),
-    /// ``"deadzone"`` (no update while ``||zeta|| < deadzone``), ``"projection"`` (weights
-    /// clamped to ``|w| <= w_max``) or ``"smoothing"`` (neighbouring active weights pulled
-    /// together with gain ``smoothing``); ``||zeta||`` is the Euclidean norm of all of zeta.
-    #[pyo3(signature = (x, zeta, gamma, nu, learn = None, *, robust = "sigma", deadzone = 0.0, w_max = 0.0, smoothing = 0.0))]
+    /// ``robust`` picks the robust modification (``ROBUST_MODIFICATIONS``), or a tuple of
+    /// them that compose: ``"sigma"`` (the leakage above, the default), ``"e_mod"``
+    /// (leakage ``nu ||zeta|| w``), ``"deadzone"`` (no update while ``||zeta|| <
+    /// deadzone``), ``"projection"`` (weights clamped to ``|w| <= w_max``), ``"smoothing"``
+    /// (neighbouring active weights pulled together with gain ``smoothing``),
+    /// ``"output_smoothing"`` (the output's change between consecutive calls penalised with
+    /// gain ``smoothing``), ``"normalized"`` (rate ``gamma / (epsilon + ||phi||^2)``),
+    /// ``"error_normalized"`` (rate ``gamma / (epsilon + ||zeta||)``) or ``"credit"`` (each
+    /// cell's share by how often it was updated); ``||zeta||`` is the Euclidean norm of all
+    /// of zeta.
+    #[pyo3(signature = (x, zeta, gamma, nu, learn = None, *, robust = None, deadzone = 0.0, w_max = 0.0, smoothing = 0.0, epsilon = 0.0))]
     #[allow(clippy::too_many_arguments)]
     fn delta_update(
         &mut self,
@@ -299,12 +343,13 @@ impl PyCmac {
         gamma: f64,
         nu: f64,
         learn: Option<&Bound<'_, PyAny>>,
-        robust: &str,
+        robust: Option<&Bound<'_, PyAny>>,
         deadzone: f64,
         w_max: f64,
         smoothing: f64,
+        epsilon: f64,
     ) -> PyResult<()> {
-        let robust = robust_arg(robust, deadzone, w_max, smoothing)?;
+        let robust = robust_arg(robust, deadzone, w_max, smoothing, epsilon)?;
         let mask;
         let learn: &[bool] = match learn {
             None => &self.all_outputs,
@@ -527,20 +572,22 @@ pub struct PyLearner {
 
 #[pymethods]
 impl PyLearner {
-    /// A learner for ``rule`` on ``cmac`` with the robust modification ``robust`` and its
-    /// parameter (see ``Cmac.delta_update``).
+    /// A learner for ``rule`` on ``cmac`` with the robust modification ``robust`` (a name, or
+    /// a tuple of names that compose) and its parameters (see ``Cmac.delta_update``).
     #[new]
-    #[pyo3(signature = (rule, cmac, *, robust = "sigma", deadzone = 0.0, w_max = 0.0, smoothing = 0.0))]
+    #[pyo3(signature = (rule, cmac, *, robust = None, deadzone = 0.0, w_max = 0.0, smoothing = 0.0, epsilon = 0.0))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         rule: &str,
         cmac: Bound<'_, PyCmac>,
-        robust: &str,
+        robust: Option<&Bound<'_, PyAny>>,
         deadzone: f64,
         w_max: f64,
         smoothing: f64,
+        epsilon: f64,
     ) -> PyResult<PyLearner> {
         let rule = UpdateRule::from_name(rule)?;
-        let robust = robust_arg(robust, deadzone, w_max, smoothing)?;
+        let robust = robust_arg(robust, deadzone, w_max, smoothing, epsilon)?;
         let (learner, active) = {
             let c = cmac.borrow();
             (
@@ -595,10 +642,10 @@ impl PyLearner {
         self.learner.rule().name()
     }
 
-    /// The robust modification's name.
+    /// The robust modification's name, or a tuple of the names of a composition.
     #[getter]
-    fn robust(&self) -> &'static str {
-        self.learner.robust().modification.name()
+    fn robust(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        robust_names(py, self.learner.robust())
     }
 
     /// Number of integrand samples stored (at most what the rule uses).
@@ -617,7 +664,7 @@ impl PyLearner {
         format!(
             "Learner(rule={:?}, robust={:?})",
             self.learner.rule().name(),
-            self.learner.robust().modification.name()
+            self.learner.robust().name()
         )
     }
 }

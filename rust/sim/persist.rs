@@ -203,6 +203,15 @@ mod tests {
     use std::f64::consts::PI;
 
     fn config(rule: UpdateRule, modification: Modification) -> SimConfig {
+        let epsilon = match modification.parameter() {
+            Some("epsilon") => 0.5,
+            _ => 0.0,
+        };
+        let robust = Robust::compose(&[modification], 0.001, 0.5, 0.05, epsilon).unwrap();
+        composed(rule, robust)
+    }
+
+    fn composed(rule: UpdateRule, robust: Robust) -> SimConfig {
         let mut p = FlexibleJointParams::paper(0.54);
         p.rotor_friction.viscous = nalgebra::Vector2::new(0.08, 0.08);
         SimConfig {
@@ -222,7 +231,7 @@ mod tests {
                     gamma: 0.2,
                     nu: 0.01,
                     learn: vec![true; 6],
-                    robust: Robust::new(modification, 0.001, 0.5, 0.05).unwrap(),
+                    robust,
                 }),
                 trajectory: Sinusoid::paper(),
                 filter: (25.0 * PI, 0.707),
@@ -282,6 +291,13 @@ mod tests {
         ] {
             for m in Modification::ALL {
                 assert_resume_is_identical(config(rule, m), &format!("{rule:?} {m:?}"));
+            }
+            for names in [
+                "output_smoothing+projection+credit",
+                "error_normalized+projection+deadzone",
+            ] {
+                let r = Robust::from_names(names, 0.001, 0.5, 0.05, 0.5).unwrap();
+                assert_resume_is_identical(composed(rule, r), &format!("{rule:?} {names}"));
             }
         }
     }

@@ -26,7 +26,8 @@
 //! K (pair); fast_dt (f64); law ("backstepping": Lambda, G1, G2, G3 | "pid": Kc, Ti, Td);
 //! has network (u8); network: layers, quantization, memory (u64), norm (f64), seed,
 //! period_steps (u64), rule name, gamma, nu (f64), learn (u64 count, u8 each), modification
-//! name, deadzone, w_max, smoothing (f64); trajectory amplitude, period, phase, offset (pairs);
+//! name (one, or names joined by "+"), deadzone, w_max, smoothing (f64), epsilon (f64, only
+//! when a named modification uses it, so earlier files read as written); trajectory amplitude, period, phase, offset (pairs);
 //! filter omega_f, zeta (f64); u_max (f64); fault policy name, max_hold (u64), max_jump (f64)
 //! ```
 //!
@@ -41,7 +42,7 @@ use crate::control::backstepping::{BacksteppingGains, Stiffness};
 use crate::control::faults::{FaultCounts, FaultPolicy, OnFault};
 use crate::control::pid::PidGains;
 use crate::error::{Error, Result};
-use crate::learn::{Modification, Robust, UpdateRule};
+use crate::learn::{robust, Robust, UpdateRule};
 use crate::persist::{self, Reader, Sections, Writer};
 use crate::trajectory::Sinusoid;
 use nalgebra::{Vector2, Vector6};
@@ -99,10 +100,13 @@ fn write_spec(c: &ControllerConfig, w: &mut Writer) {
             w.bool(l);
         }
         let r = &n.robust;
-        w.bytes(r.modification.name().as_bytes())
+        w.bytes(r.name().as_bytes())
             .f64(r.deadzone)
             .f64(r.w_max)
             .f64(r.smoothing);
+        if robust::uses_epsilon(&r.name()) {
+            w.f64(r.epsilon);
+        }
     }
     let t = &c.trajectory;
     for v in [t.amplitude(), t.period(), t.phase(), t.offset()] {
@@ -154,12 +158,15 @@ fn read_spec(r: &mut Reader<'_>) -> Result<ControllerConfig> {
                 let n = r.usize_max("learning flags", r.remaining())?;
                 (0..n).map(|_| r.bool()).collect::<Result<_>>()?
             },
-            robust: Robust::new(
-                Modification::from_name(name(r)?)?,
-                r.f64()?,
-                r.f64()?,
-                r.f64()?,
-            )?,
+            robust: {
+                let names = name(r)?;
+                let (deadzone, w_max, smoothing) = (r.f64()?, r.f64()?, r.f64()?);
+                let epsilon = match robust::uses_epsilon(names) {
+                    true => r.f64()?,
+                    false => 0.0,
+                };
+                Robust::from_names(names, deadzone, w_max, smoothing, epsilon)?
+            },
         }),
         false => None,
     };
