@@ -2,8 +2,12 @@
 (`paper.variant(paper.experiment(4), "robust")`), checkpointed every 1,000 trials, recording per
 1,000 trials the mean and last RMS error, max |w| and the process's resident memory.
 
-Passes (exit 0) when no metric is NaN, the run never diverges, and the resident memory after
-the first block grows by less than `--rss-tolerance` MiB. Run it with
+Prints the trend: the least-squares slope of the block means (deg per 1,000 trials) over the
+blocks after the first (the first holds the learning itself), with its 95 % confidence interval
+(Student's t on the slope's standard error). Passes (exit 0) when no metric is NaN, the run
+never diverges, the resident memory after the first block grows by less than
+`--rss-tolerance` MiB, and the slope's confidence interval does not lie wholly above zero (no
+upward trend shown). Run it with
 
     python benches/soak.py --out soak.json
 """
@@ -29,6 +33,24 @@ def rss_mib() -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024
     return float("nan")
+
+
+def block_slope(trials: list[float], means: list[float]) -> dict[str, float]:
+    """The least-squares slope of `means` against `trials` (per 1,000 trials) with its 95 %
+    confidence interval (Student's t, n - 2 degrees of freedom); NaN with fewer than 3 blocks."""
+    x = np.asarray(trials, float) / 1000.0
+    y = np.asarray(means, float)
+    n = x.size
+    if n < 3:
+        return {"slope": math.nan, "low": math.nan, "high": math.nan, "blocks": n}
+    xc = x - x.mean()
+    slope = float(xc @ (y - y.mean()) / (xc @ xc))
+    resid = y - y.mean() - slope * xc
+    se = math.sqrt(float(resid @ resid) / (n - 2) / float(xc @ xc))
+    from scipy import stats
+
+    t = float(stats.t.ppf(0.975, n - 2))
+    return {"slope": slope, "low": slope - t * se, "high": slope + t * se, "blocks": n}
 
 
 def soak(trials: int, every: int, checkpoint: Path) -> dict[str, object]:
@@ -75,8 +97,16 @@ def main(argv: list[str] | None = None) -> int:
     assert isinstance(blocks, list)
     growth = blocks[-1]["rss_mib"] - blocks[0]["rss_mib"] if len(blocks) > 1 else 0.0
     res["rss_growth_mib"] = growth
+    later = blocks[1:]
+    trend = block_slope([b["trial"] for b in later], [b["rms_mean_deg"] for b in later])
+    res["trend"] = trend
+    print(f"trend of the block means after the first block: {trend['slope']:+.5f} deg per "
+          f"1,000 trials, 95 % CI [{trend['low']:+.5f}, {trend['high']:+.5f}] "
+          f"({trend['blocks']} blocks)")
+    rising = math.isfinite(trend["low"]) and trend["low"] > 0
     ok = (res["diverged"] is None and res.get("nan_metrics") == 0
-          and all(b["weights_finite"] for b in blocks) and growth < args.rss_tolerance)
+          and all(b["weights_finite"] for b in blocks) and growth < args.rss_tolerance
+          and not rising)
     res["passed"] = ok
     if args.out:
         Path(args.out).write_text(json.dumps(res, indent=1))

@@ -342,13 +342,19 @@ def test_variants_by_name():
     assert learning.learn == (False,) * 4 + (True,) * 2
     robust = paper.variant(cfg, "robust")
     h = 1.0 / cfg.frequency_hz
-    assert robust.robust == "output_smoothing"
+    assert set(robust.robust_names) == {"output_smoothing", "projection",
+                                        *paper.ROBUST["modifications"]}
     assert robust.smoothing == pytest.approx(paper.ROBUST["kappa"] / h**2)
     assert robust.nu == paper.ROBUST["nu"] and robust.learn == learning.learn
+    assert robust.gamma == paper.ROBUST["gamma"] and robust.epsilon == paper.ROBUST["epsilon"]
+    # The bound: the output, at most m c w_max, is bound_factor x the torque limit.
+    c = cfg.norm / math.sqrt(cfg.layers)
+    assert cfg.layers * c * robust.w_max == pytest.approx(paper.ROBUST["bound_factor"]
+                                                         * cfg.u_max)
     assert "(robust)" in robust.name
-    # An integrated rule keeps the learning variant's gamma / h.
+    # An integrated rule takes the preset's gamma / h.
     r1 = paper.variant(paper.experiment(1), "robust")
-    assert r1.gamma == pytest.approx(paper.experiment(1).gamma * paper.experiment(1).frequency_hz)
+    assert r1.gamma == pytest.approx(paper.ROBUST["gamma"] * paper.experiment(1).frequency_hz)
     with pytest.raises(ValueError, match="variant"):
         paper.variant(cfg, "fast")
     # The rigid arm's network has only u_k: every variant keeps its two outputs learning.
@@ -412,3 +418,30 @@ def test_cli_run_prints_drift_and_longrun_writes(tmp_path, capsys):
     data = json.loads((tmp_path / "longrun.json").read_text())
     assert set(data["experiments"]) == {"2", "4"} and data["montecarlo"] == []
     assert (tmp_path / "exp2.csv").exists() and (tmp_path / "exp4.csv").exists()
+
+
+def test_draw_verdict_and_trials_to():
+    assert longrun.trials_to([3.0, 2.0, 0.9, 0.5], 1.0) == 3
+    assert longrun.trials_to([3.0, 2.0], 1.0) is None
+    cfg = paper.variant(paper.experiment(4), "robust")
+    rms = [4.0] + [0.9] * 199
+    row = {"rms_curve": rms, "weight_curve": [0.1] * 200, **drift_summary(rms, [0.1] * 200),
+           "diverged": False, "error": None}
+    v = longrun.draw_verdict(cfg, row, 4.0)
+    assert v["to_half"] == 2 and v["to_quarter"] == 2 and v["learns"] and v["lasts"]
+    assert v["passes"] and v["in_bound"] and v["final_over_baseline"] == pytest.approx(0.225)
+    out = longrun.draw_verdict(cfg, {**row, "weight_curve": [2 * cfg.w_max] * 200}, 4.0)
+    assert out["in_bound"] is False and not out["lasts"] and not out["passes"]
+    slow = longrun.draw_verdict(cfg, row, 3.0)
+    assert slow["to_quarter"] is None and not slow["learns"] and slow["lasts"]
+
+
+def test_tune_preset_scores_the_candidates(tmp_path):
+    cands = {k: longrun.CANDIDATES[k] for k in list(longrun.CANDIDATES)[:2]}
+    with ThreadPoolExecutor(2) as ex:
+        res = longrun.tune_preset(1, 3, experiments=(4,), candidates=cands, executor=ex,
+                                  out=tmp_path)
+    assert [s["candidate"] for s in res["scores"]] == list(cands)
+    assert res["choice"] in cands and len(res["rows"]) == 2
+    assert all(r["baseline_rms_deg"] > 0 for r in res["rows"])
+    assert res["seed"] == longrun.TUNING_SEED != 0

@@ -106,6 +106,18 @@ def _longrun(args: argparse.Namespace) -> int:
     out = os.path.abspath(args.out)
     executor, client = _scheduler(args)
     try:
+        if args.tune_preset:
+            res = longrun.tune_preset(args.draws or 6, executor=executor, out=out,
+                                      progress=not args.quiet)
+            os.makedirs(out, exist_ok=True)
+            with open(os.path.join(out, "tune_preset.json"), "w") as fh:
+                json.dump(res, fh, indent=1)
+            for s in res["scores"]:
+                print(f"{s['candidate']}: learns on {s['learns']} of {s['runs']} runs, median "
+                      f"last / baseline {s['median_last_over_baseline']:.3f}, "
+                      f"{s['diverged']} diverged")
+            print(f"choice: {res['choice']}; wrote {os.path.join(out, 'tune_preset.json')}")
+            return 0
         if args.tune:
             res = longrun.tune(args.trials, executor=executor, out=out, progress=not args.quiet)
             os.makedirs(out, exist_ok=True)
@@ -461,6 +473,10 @@ def build_parser() -> argparse.ArgumentParser:
     lr.add_argument("--seed", type=int, default=0, help="Monte Carlo seed")
     lr.add_argument("--tune", action="store_true",
                     help="run the tuning sweep behind paper.ROBUST instead (writes tune.json)")
+    lr.add_argument("--tune-preset", action="store_true",
+                    help="measure the learning-rate candidates side by side on plants drawn "
+                         "with longrun.TUNING_SEED (--draws plants, 150 trials; writes "
+                         "tune_preset.json): the procedure behind paper.ROBUST's rate")
     lr.add_argument("--scheduler", metavar="ADDRESS",
                     help="a Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)")
     lr.add_argument("--timeout", type=float, default=30.0, help="seconds to reach --scheduler")

@@ -53,6 +53,102 @@ LASTS = {"final_over_best": 1.5, "trend": 1.10, "weight_growth": 1.25}
 TUNING_GRID = {"kappa": (1e-4, 2e-4, 4e-4, 1e-3, 2e-3), "nu": (0.0, 0.001)}
 
 
+#: The learning-speed test of the Monte Carlo and of `tune_preset`: a run *learns* when its RMS
+#: reaches at most `fraction` x its own baseline (backstepping without the network, same
+#: plant) within `trials` trials.
+LEARNS: dict[str, Any] = {"fraction": 0.25, "trials": 150}
+#: The seed of the plants `tune_preset` draws from `sweep.UNCERTAIN`: not the Monte Carlo's
+#: (`montecarlo(seed=0)`), so the preset is never judged on the plants it was chosen on.
+TUNING_SEED = 1000
+#: The candidates `tune_preset` measures side by side, each on top of the `robust` variant
+#: (output smoothing with kappa = 2e-3 / h^2 and the projection bound of `paper.robust_changes`):
+#: label -> (modifications added to output smoothing and the projection, {field: value}).
+#: `gamma` is the delta rule's (an integrated rule takes gamma / h). `error_normalized`'s rate
+#: is gamma / (epsilon + ||zeta||): at zero error gamma / epsilon.
+CANDIDATES: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
+    "fixed gamma 0.2": ((), {"gamma": 0.2}),
+    "error_normalized eps 0.1, gamma 0.2": (("error_normalized",),
+                                            {"gamma": 0.2, "epsilon": 0.1}),
+    "nlms eps 1e-4, gamma 0.004": (("normalized",), {"gamma": 0.004, "epsilon": 1e-4}),
+    "credit, gamma 0.2": (("credit",), {"gamma": 0.2}),
+}
+
+
+def trials_to(rms_deg: Sequence[float], level: float) -> int | None:
+    """The 1-based first trial whose RMS is at most `level` (None: never)."""
+    return next((k + 1 for k, v in enumerate(rms_deg) if v <= level), None)
+
+
+def candidate_config(n: int, modifications: Sequence[str],
+                     changes: dict[str, float]) -> ExperimentConfig:
+    """Experiment `n` in the `robust` variant with a `tune_preset` candidate: output smoothing,
+    the projection bound, plus `modifications`, and `changes` (a delta-rule `gamma` becomes
+    gamma / h for an integrated rule)."""
+    cfg = paper.variant(paper.experiment(n), "robust")
+    ch = dict(changes)
+    if "gamma" in ch and cfg.update != "delta":
+        ch["gamma"] = ch["gamma"] * cfg.frequency_hz
+    return cfg.replace(robust=("output_smoothing", "projection", *modifications),
+                       epsilon=ch.pop("epsilon", 0.0), **ch)
+
+
+def tune_preset(draws: int = 6, trials: int = LEARNS["trials"], *,
+                experiments: Sequence[int] = EXPERIMENTS, seed: int = TUNING_SEED,
+                candidates: dict[str, tuple[tuple[str, ...], dict[str, float]]] | None = None,
+                executor: Executor | Any | None = None,
+                out: str | os.PathLike[str] | None = None,
+                progress: bool = False) -> dict[str, Any]:
+    """The procedure behind `paper.ROBUST`'s learning rate: every candidate (`CANDIDATES`) on
+    `draws` plants drawn from `sweep.UNCERTAIN` with `seed` (never the Monte Carlo's), for each
+    experiment, `trials` trials, beside each plant's baseline. Selection: the candidate whose
+    runs *learn* (`LEARNS`: at most 0.25 x the baseline within the trials) on the most (plant,
+    experiment) pairs, without a divergence; ties go to the lower median of the last trial's
+    RMS over the baseline. Returns every run's numbers and the choice (its label)."""
+    candidates = CANDIDATES if candidates is None else candidates
+    resources: list[Any] = []
+    if executor is None:
+        executor, resources = _default_executor(None)
+    rows: list[dict[str, Any]] = []
+    folder = Path(out) if out else None
+    try:
+        for n in experiments:
+            ref = sweep(paper.experiment(n).replace(network=False, name="baseline"), trials=3,
+                        samples=draws, seed=seed, executor=executor, progress=progress,
+                        out=folder / f"preset-exp{n}-baseline.csv" if folder else None)
+            base = {r["sample"]: r.get("final_rms_deg") for r in ref.records()}
+            for i, (label, (mods, ch)) in enumerate(candidates.items()):
+                cfg = candidate_config(n, mods, ch)
+                table = sweep(cfg, trials=trials, samples=draws, seed=seed, executor=executor,
+                              curves=True, progress=progress,
+                              out=folder / f"preset-exp{n}-{i}.csv" if folder else None)
+                for r in table.records():
+                    b = base.get(r["sample"])
+                    curve = r.get("rms_curve") or []
+                    q = trials_to(curve, LEARNS["fraction"] * b) if b else None
+                    rows.append({"experiment": n, "candidate": label, "sample": r["sample"],
+                                 "baseline_rms_deg": b, "to_quarter": q,
+                                 "last_over_baseline": curve[-1] / b if curve and b else None,
+                                 "best_rms_deg": r.get("best_rms_deg"),
+                                 "diverged": bool(r.get("diverged") or r.get("error"))})
+    finally:
+        _close(resources, cancel=False)
+    scores = []
+    for label in candidates:
+        mine = [r for r in rows if r["candidate"] == label]
+        learned = sum(r["to_quarter"] is not None for r in mine)
+        ratios = [r["last_over_baseline"] for r in mine if r["last_over_baseline"] is not None]
+        median = float(np.median(ratios)) if ratios else math.inf
+        scores.append({"candidate": label, "learns": learned, "runs": len(mine),
+                       "diverged": sum(r["diverged"] for r in mine),
+                       "median_last_over_baseline": median})
+    ok = [s for s in scores if s["diverged"] == 0] or scores
+    choice = min(ok, key=lambda s: (-s["learns"], s["median_last_over_baseline"]))
+    return {"draws": draws, "trials": trials, "seed": seed, "experiments": list(experiments),
+            "candidates": {k: {"modifications": list(m), **c}
+                           for k, (m, c) in candidates.items()},
+            "scores": scores, "rows": rows, "choice": choice["candidate"]}
+
+
 #: The long rows (thousands of trials) checkpoint this often, so a killed study resumes
 #: inside the row it was running (`sweep(..., checkpoint_every=)`).
 ROW_CHECKPOINT_EVERY = 100
@@ -65,14 +161,18 @@ def lasts(row: dict[str, Any]) -> bool:
     return all(row.get(k) is not None and row[k] <= v for k, v in LASTS.items())
 
 
+#: The fields the study's runs set (on top of the `learning` variant).
+_STUDY_FIELDS = ("robust", "nu", "deadzone", "w_max", "smoothing", "gamma", "epsilon",
+                 "ideal_velocities")
+
+
 def study_points(n: int) -> list[tuple[str, dict[str, Any]]]:
     """The runs of the study on experiment `n`: (label, changes to the `learning` variant)."""
     robust = paper.variant(paper.experiment(n), "robust")
     rows: list[tuple[str, dict[str, Any]]] = [
         (f"sigma nu={nu:g}", {"robust": "sigma", "nu": nu}) for nu in SIGMA_NU]
     rows += [(name, dict(ch)) for name, ch in SIMPLE.items()]
-    rows.append(("robust", {"robust": robust.robust, "smoothing": robust.smoothing,
-                            "nu": robust.nu}))
+    rows.append(("robust", {f: getattr(robust, f) for f in _STUDY_FIELDS[:-1]}))
     rows.append(("ideal sensors (sigma nu=0.001)", {"ideal_velocities": True}))
     return rows
 
@@ -81,9 +181,8 @@ def _points(rows: Sequence[tuple[str, dict[str, Any]]],
             base: ExperimentConfig) -> list[dict[str, Any]]:
     """Sweep points with every swept field named in each (so rows are told apart), the fields a
     run leaves alone at `base`'s values."""
-    fields = ("robust", "nu", "deadzone", "w_max", "smoothing", "ideal_velocities")
-    values = base.to_dict()
-    return [{f: ch.get(f, values[f]) for f in fields} for _, ch in rows]
+    values = base.to_dict(full=True)
+    return [{f: ch.get(f, values[f]) for f in _STUDY_FIELDS} for _, ch in rows]
 
 
 def tune(trials: int = 1000, *, experiments: Sequence[int] = EXPERIMENTS,
@@ -221,7 +320,7 @@ def _mc_figure(mc: list[dict[str, Any]], out: Path) -> str:
     ys = [r["final_over_best"] for r in mc if r.get("final_over_baseline") is not None]
     ok = [r["passes"] for r in mc if r.get("final_over_baseline") is not None]
     ax.scatter(xs, ys, c=["tab:green" if o else "tab:red" for o in ok], s=25)
-    ax.axvline(0.5, ls=":", c="k", lw=0.8)
+    ax.axvline(LEARNS["fraction"], ls=":", c="k", lw=0.8)
     ax.axhline(LASTS["final_over_best"], ls=":", c="k", lw=0.8)
     ax.set_xlabel("final RMS / the draw's baseline RMS (no network)")
     ax.set_ylabel("final RMS / the run's best RMS")
@@ -233,41 +332,68 @@ def _mc_figure(mc: list[dict[str, Any]], out: Path) -> str:
     return "longrun-montecarlo.png"
 
 
+def in_bound(cfg: ExperimentConfig, weight_curve: Sequence[float]) -> bool | None:
+    """Whether max |w| stayed inside the projection bound of `cfg` on every trial (None: `cfg`
+    has no projection)."""
+    if "projection" not in cfg.robust_names:
+        return None
+    return bool(weight_curve) and max(weight_curve) <= cfg.w_max
+
+
+def draw_verdict(cfg: ExperimentConfig, row: dict[str, Any],
+                 baseline: float | None) -> dict[str, Any]:
+    """One Monte Carlo draw's numbers from its sweep row (with curves) and its baseline RMS:
+    trials to half and a quarter of the baseline, best, final, trend, max |w|; whether it
+    *learns* (`LEARNS`), *lasts* (final within 1.5 x best, last tenth within 10 % of the middle
+    tenth, weights inside the bound, or growing at most 1.25 x without one; `LASTS`) and
+    `passes`, both (the strict test)."""
+    curve = row.get("rms_curve") or []
+    weights = row.get("weight_curve") or []
+    final = _final(row)
+    bounded = in_bound(cfg, weights)
+    out = {"baseline_rms_deg": baseline,
+           "to_half": trials_to(curve, 0.5 * baseline) if baseline else None,
+           "to_quarter": trials_to(curve, LEARNS["fraction"] * baseline) if baseline else None,
+           "best_rms_deg": row.get("best_rms_deg"), "best_trial": row.get("best_trial"),
+           "final_rms_deg": final, "final_over_best": row.get("final_over_best"),
+           "trend": row.get("trend"), "weight_growth": row.get("weight_growth"),
+           "max_weight": max(weights) if weights else None, "in_bound": bounded,
+           "diverged": bool(row.get("diverged") or row.get("error"))}
+    out["final_over_baseline"] = final / baseline if final is not None and baseline else None
+    out["learns"] = bool(out["to_quarter"] is not None and out["to_quarter"] <= LEARNS["trials"])
+    weights_ok = bounded if bounded is not None else (
+        (row.get("weight_growth") or math.inf) <= LASTS["weight_growth"])
+    out["lasts"] = bool(
+        not out["diverged"] and weights_ok
+        and (row.get("final_over_best") or math.inf) <= LASTS["final_over_best"]
+        and (row.get("trend") or math.inf) <= LASTS["trend"])
+    out["passes"] = out["learns"] and out["lasts"]
+    return out
+
+
 def montecarlo(draws: int = 20, trials: int = 1000, *, experiment: int = 4, seed: int = 0,
                executor: Executor | Any | None = None, out: str | os.PathLike[str] | None = None,
                progress: bool = False) -> list[dict[str, Any]]:
     """The `robust` variant of `experiment` on `draws` plants drawn from `sweep.UNCERTAIN`
-    (seeded), `trials` trials each, beside the baseline (backstepping without the network, 3
-    trials) on the same draws. Per draw: the drawn values, best / final RMS, the baseline's
-    RMS, `final_over_baseline`, whether it `lasts` (`LASTS`) and ends below half its baseline
-    (`passes`), and whether the baseline diverged (such draws are reported apart)."""
+    (seeded; per joint: rotor friction, static friction and torque gain; payload, stiffness,
+    filter cutoff), `trials` trials each, beside the baseline (backstepping without the
+    network, 3 trials) on the same draws. Per draw (`draw_verdict`): the drawn values, the
+    baseline, the trials to half and a quarter of it, best, final, trend, max |w| and whether it
+    learns, lasts and passes (both); draws whose baseline diverges are marked."""
     robust = paper.variant(paper.experiment(experiment), "robust")
     base = robust.replace(network=False, name="baseline")
     folder = Path(out) if out else None
     net = sweep(robust, trials=trials, samples=draws, seed=seed, executor=executor,
-                out=folder / "montecarlo.csv" if folder else None, progress=progress)
+                out=folder / "montecarlo.csv" if folder else None, progress=progress,
+                curves=True)
     ref = sweep(base, trials=3, samples=draws, seed=seed, executor=executor,
                 out=folder / "montecarlo-baseline.csv" if folder else None, progress=progress)
     rows = []
     for r, b in zip(net, ref, strict=True):
         drawn = {k: r[k] for k in net.drawn}
-        final = _final(r)
         baseline = None if b.get("diverged") or b.get("error") else b.get("final_rms_deg")
-        row = {"sample": r["sample"], **drawn, "best_rms_deg": r.get("best_rms_deg"),
-               "final_rms_deg": final, "baseline_rms_deg": baseline,
-               "baseline_diverged": bool(b.get("diverged")), "diverged": bool(r.get("diverged")),
-               "final_over_best": r.get("final_over_best"), "trend": r.get("trend"),
-               "weight_growth": r.get("weight_growth"), "lasts": lasts(r)}
-        row["final_over_baseline"] = (final / baseline if final is not None and baseline
-                                      else None)
-        # Passes: ends within 1.5 x its best, below half its baseline, weights bounded (the
-        # trend test of `lasts` is reported beside it, not required).
-        row["passes"] = bool(
-            not row["diverged"] and row["final_over_baseline"] is not None
-            and row["final_over_baseline"] < 0.5
-            and (r.get("final_over_best") or math.inf) <= LASTS["final_over_best"]
-            and (r.get("weight_growth") or math.inf) <= LASTS["weight_growth"])
-        rows.append(row)
+        rows.append({"sample": r["sample"], **drawn, **draw_verdict(robust, r, baseline),
+                     "baseline_diverged": bool(b.get("diverged"))})
     return rows
 
 
@@ -299,7 +425,7 @@ def longrun(out: str | os.PathLike[str], trials: int = 2000, *, draws: int = 20,
     figures = _figures(study, folder)
     if mc:
         figures.append(_mc_figure(mc, folder))
-    keep = ("robust", "nu", "deadzone", "w_max", "smoothing", "ideal_velocities")
+    keep = _STUDY_FIELDS
     data: dict[str, Any] = {
         "version": _core.__version__, "trials": trials, "seed": seed, "mc_trials": mc_trials,
         "draws": draws, "lasts": LASTS, "robust_parameters": paper.ROBUST,
@@ -357,29 +483,33 @@ def markdown(data: dict[str, Any]) -> str:
         apart = [r for r in mc if r["baseline_diverged"]]
         ok = sum(r["passes"] for r in counted)
         lines += ["## Across plants: Monte Carlo of the robust variant", "",
-                  f"{len(mc)} draws of `sweep.UNCERTAIN` (stiffness, payload, rotor friction, "
-                  f"filter cutoff; seed {data['seed']}), experiment 4, {data['mc_trials']} "
-                  f"trials each. A draw passes when it does not diverge, ends within "
-                  f"{LASTS['final_over_best']} x its best and below half its own baseline "
-                  f"(backstepping without the network on the same plant), with max |w| "
-                  f"growing at most {LASTS['weight_growth']} x over the second half.", "",
-                  f"- passes: **{ok} of {len(counted)}** draws "
-                  f"({100 * ok / max(len(counted), 1):.0f} %)",
-                  f"- lasts by the stricter test of the verdicts above (also no upward trend): "
+                  f"{len(mc)} draws of `sweep.UNCERTAIN` (per joint: rotor viscous and "
+                  f"Coulomb friction, static friction, torque gain; payload, stiffness, filter "
+                  f"cutoff; seed {data['seed']}), experiment 4, {data['mc_trials']} trials "
+                  f"each. A draw *learns* when it reaches at most {LEARNS['fraction']} x its "
+                  f"own baseline (backstepping without the network on the same plant) within "
+                  f"{LEARNS['trials']} trials; it *lasts* when it ends within "
+                  f"{LASTS['final_over_best']} x its best, its last tenth of trials within "
+                  f"{100 * (LASTS['trend'] - 1):.0f} % of the middle tenth and its weights "
+                  f"inside the projection bound; it passes when both hold.", "",
+                  f"- passes (learns and lasts): **{ok} of {len(counted)}** draws",
+                  f"- learns: {sum(r['learns'] for r in counted)} of {len(counted)}; lasts: "
                   f"{sum(r['lasts'] for r in counted)} of {len(counted)}",
                   f"- draws on which the baseline itself diverges (counted apart): {len(apart)}"
                   + (f"; the network diverged on {sum(r['diverged'] for r in apart)} of them"
                      if apart else ""), "",
                   "![Monte Carlo](longrun-montecarlo.png)", "",
-                  "| draw | best | final | baseline | final / baseline | final / best | "
-                  "trend | growth | passes |", "|---|---|---|---|---|---|---|---|---|"]
+                  "| draw | baseline | to half | to quarter | best | final | final / baseline "
+                  "| final / best | trend | max abs w | learns | lasts |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in mc:
             baseline = "diverged" if r["baseline_diverged"] else _fmt(r["baseline_rms_deg"])
-            lines.append(f"| {r['sample']} | {_fmt(r['best_rms_deg'])} | "
-                         f"{_fmt(r['final_rms_deg'])} | {baseline}"
-                         f" | {_fmt(r['final_over_baseline'], 2)} | "
+            lines.append(f"| {r['sample']} | {baseline} | {_fmt(r['to_half'])} | "
+                         f"{_fmt(r['to_quarter'])} | {_fmt(r['best_rms_deg'])} | "
+                         f"{_fmt(r['final_rms_deg'])} | {_fmt(r['final_over_baseline'], 2)} | "
                          f"{_fmt(r['final_over_best'], 2)} | {_fmt(r['trend'], 2)} | "
-                         f"{_fmt(r['weight_growth'], 2)} | {'yes' if r['passes'] else 'no'} |")
+                         f"{_fmt(r['max_weight'])} | {'yes' if r['learns'] else 'no'} | "
+                         f"{'yes' if r['lasts'] else 'no'} |")
         lines.append("")
     lines += ["## What is known about boundedness", ""]
     lines += [f"- **{k}**: {v}" for k, v in data["boundedness"].items()]

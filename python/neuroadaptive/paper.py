@@ -8,6 +8,7 @@ themselves live in `neuroadaptive._tables` (re-exported here).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -33,7 +34,7 @@ from neuroadaptive.experiment import (
 
 __all__ = ["CONTROLLER", "FIG3", "PLATFORM", "TABLE1", "TABLE2", "TABLE3", "TABLE4", "TABLE5",
            "BASELINES", "CALIBRATED_PLANT", "CALIBRATION_NOTE", "DEFAULT_PLANT_NAME",
-           "INTEGRATED_RULE", "PLANTS", "ROBUST",
+           "INTEGRATED_RULE", "PLANTS", "ROBUST", "weight_bound",
            "VARIANTS", "Change", "baseline", "experiment", "learning_changes",
            "robust_changes", "variant", "variant_changes"]
 
@@ -130,12 +131,27 @@ def baseline(name: str, plant: str | None = None, **changes: object) -> Experime
 #: configuration the project recommends: it learns and its learning lasts).
 VARIANTS = ("as_stated", "learning", "robust")
 
-#: The `robust` variant's parameters, from `neuroadaptive.longrun.tune()` (a sweep on the
-#: calibrated plant, experiments 2 and 4, 1000 trials; the selection rule is in its docstring;
-#: rerun with `neuroadaptive longrun --tune --out DIR`): output smoothing with the gain
-#: `smoothing = kappa / h^2` (h the network period: the penalty is on the output's rate of
-#: change, (y_k - y_(k-1)) / h) and leakage `nu`.
-ROBUST: dict[str, float] = {"kappa": 2e-3, "nu": 0.0}
+#: The `robust` variant's parameters. Output smoothing with the gain `smoothing = kappa / h^2`
+#: (h the network period: the penalty is on the output's rate of change, (y_k - y_(k-1)) / h)
+#: and leakage `nu`, both from `neuroadaptive.longrun.tune()` (a sweep on the calibrated plant,
+#: experiments 2 and 4, 1000 trials; rerun with `neuroadaptive longrun --tune --out DIR`);
+#: the projection of every weight onto |w| <= w_max with `w_max = bound_factor u_max / (m c)`
+#: (m layers of basis value c: the network's output can never exceed bound_factor times the
+#: torque limit; docs/paper.md#r5-what-is-known-about-boundedness); and the learning rate of
+#: `neuroadaptive.longrun.tune_preset()` (candidates side by side on plants drawn from
+#: `sweep.UNCERTAIN` with its own seed; rerun with `neuroadaptive longrun --tune-preset --out
+#: DIR`): `modifications` added to the two, with `gamma` (the delta rule's; an integrated rule
+#: takes gamma / h) and `epsilon`.
+ROBUST: dict[str, Any] = {"kappa": 2e-3, "nu": 0.0, "bound_factor": 2.0,
+                          "modifications": ("error_normalized",), "gamma": 0.2, "epsilon": 0.1}
+
+
+def weight_bound(cfg: ExperimentConfig, bound_factor: float = ROBUST["bound_factor"]) -> float:
+    """The projection bound w_max of `cfg`'s network for which its output, at most m c w_max
+    (m layers of basis value c), is `bound_factor` x the torque limit u_max."""
+    m = cfg.resolved_layers()
+    c = cfg.norm / math.sqrt(m) if cfg.norm_reading == "euclidean" else cfg.norm
+    return bound_factor * cfg.u_max / (m * c)
 
 
 @dataclass(frozen=True)
@@ -175,11 +191,18 @@ def learning_changes(cfg: ExperimentConfig) -> tuple[Change, ...]:
 
 
 def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
-                   nu: float = ROBUST["nu"]) -> tuple[Change, ...]:
+                   nu: float = ROBUST["nu"], bound_factor: float = ROBUST["bound_factor"],
+                   modifications: tuple[str, ...] = ROBUST["modifications"],
+                   gamma: float = ROBUST["gamma"],
+                   epsilon: float = ROBUST["epsilon"]) -> tuple[Change, ...]:
     """The `robust` variant's changes for `cfg`: the `learning` changes (its leakage replaced
-    by `nu`), then output smoothing with gain `kappa / h^2`."""
+    by `nu`, its rate by `gamma`), then output smoothing with gain `kappa / h^2`, the projection
+    onto |w| <= `weight_bound(cfg, bound_factor)` and `modifications` with `epsilon`."""
     h = 1.0 / cfg.frequency_hz
-    learning = [c for c in learning_changes(cfg) if c.field != "nu"]
+    learning = [c for c in learning_changes(cfg) if c.field not in ("nu", "gamma")]
+    w_max = weight_bound(cfg, bound_factor)
+    rate = gamma if cfg.update == "delta" else gamma / h
+    normalised = "error_normalized" in modifications or "normalized" in modifications
     return (
         *learning,
         Change("nu", nu, (f"leakage nu = {nu:g} on the active cells (sigma-modification, "
@@ -187,16 +210,32 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
                           "no leakage: output smoothing alone keeps the weights bounded in "
                           "the tuning sweep, and leakage biases the learned term toward zero "
                           "(each weight settles at phi zeta / nu), which costs accuracy.")),
-        Change("robust", "output_smoothing",
+        Change("robust", ("output_smoothing", "projection", *modifications),
                "with encoder quantisation and filtered velocities the network learns noise "
                "finer than the distance its inputs travel in one period, and the learning "
                "drifts back toward the baseline (docs/paper.md#robust-weight-updates); "
                "penalising the output's change between consecutive samples removes that "
-               "roughness, along every input, and keeps what was learned."),
+               "roughness, along every input, and keeps what was learned; the projection "
+               "bounds every weight by construction"
+               + ("; the rate is normalised so that it is set by the network, not by the "
+                  "plant's error scale (neuroadaptive.longrun.tune_preset)." if normalised
+                  else ".")),
         Change("smoothing", kappa / h**2,
                f"kappa / h^2 with kappa = {kappa:g} and h = {h:g} s: the penalty is on the "
                f"output's rate of change (y_k - y_(k-1)) / h, so one kappa serves every rate; "
                f"kappa from the tuning sweep (neuroadaptive.longrun.tune)."),
+        Change("w_max", w_max,
+               f"|w| <= {w_max:.4g}: the network's output is at most m c w_max = "
+               f"{bound_factor:g} x the torque limit u_max = {cfg.u_max:g} N m, a bound the "
+               f"learning does not reach on the calibrated plant (docs/paper.md#r5-what-is-"
+               f"known-about-boundedness)."),
+        Change("gamma", rate,
+               f"gamma = {gamma:g}" + (f" / h = {rate:g}" if cfg.update != "delta" else "")
+               + " from neuroadaptive.longrun.tune_preset (plants drawn from "
+               "sweep.UNCERTAIN with its own seed)."),
+        Change("epsilon", epsilon if normalised else 0.0,
+               f"the normalisation's floor epsilon = {epsilon:g} (tune_preset)." if normalised
+               else "no normalised rate."),
     )
 
 
