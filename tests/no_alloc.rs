@@ -97,11 +97,19 @@ fn a_cmac_cycle_allocates_nothing() {
         UpdateRule::Trapezoid,
         UpdateRule::Simpson,
     ];
-    for (rule, modification) in rules
+    // Every modification alone, and the robust preset's composition.
+    let mut sets: Vec<Vec<Modification>> = Modification::ALL.map(|m| vec![m]).to_vec();
+    sets.push(vec![
+        Modification::OutputSmoothing,
+        Modification::Projection,
+        Modification::ErrorNormalized,
+        Modification::Credit,
+    ]);
+    for (rule, set) in rules
         .into_iter()
-        .flat_map(|r| Modification::ALL.map(|m| (r, m)))
+        .flat_map(|r| sets.iter().map(move |s| (r, s)))
     {
-        let robust = Robust::new(modification, 0.1, 0.5, 0.01).expect("valid modification");
+        let robust = Robust::compose(set, 0.1, 0.5, 0.01, 0.1).expect("valid modification");
         let mut learner = Learner::with_robust(rule, robust, &cmac).expect("valid learner");
         let n = allocations(|| {
             for k in 0..50 {
@@ -113,7 +121,7 @@ fn a_cmac_cycle_allocates_nothing() {
                     .expect("valid update");
             }
         });
-        assert_eq!(n, 0, "{rule:?} {modification:?}");
+        assert_eq!(n, 0, "{rule:?} {set:?}");
     }
 }
 

@@ -445,3 +445,22 @@ def test_tune_preset_scores_the_candidates(tmp_path):
     assert res["choice"] in cands and len(res["rows"]) == 2
     assert all(r["baseline_rms_deg"] > 0 for r in res["rows"])
     assert res["seed"] == longrun.TUNING_SEED != 0
+
+
+# The robust preset (output smoothing, projection, error-normalised rate) on experiment 4 and
+# the calibrated plant, 5 trials: per-trial RMS (deg) and max |w|. Measured at 3cedd4a; re-pin
+# here after a change of the plant's or the network's last bits. The long runs behind the
+# preset are `neuroadaptive longrun` and benches/soak.py, not CI.
+PRESET_PINNED = ([1.296262556859186, 1.0820876277830662, 0.8165072443049874,
+                  0.6257406453803057, 0.462178054191342],
+                 [0.050110426236005624, 0.08949577973454277, 0.12416120684853164,
+                  0.15133699721024998, 0.172792823124296])
+
+
+def test_the_robust_preset_learns_fast_inside_its_bound():
+    rms, w = PRESET_PINNED
+    cfg = paper.variant(paper.experiment(4, plant="calibrated"), "robust")
+    res = na.run(cfg, trials=len(rms))
+    assert res.rms_deg.tolist() == rms and res.max_weight.tolist() == w
+    assert res.max_weight.max() < cfg.w_max  # the projection has not acted
+    assert rms[-1] < 0.5 * rms[0]  # it halves its first trial's error within 5 trials

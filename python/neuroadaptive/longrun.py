@@ -6,7 +6,8 @@ nu = 0.001, 0.002, 0.005, 0.01, beside the ideal-sensor run (what the network re
 measurement noise), plus a seeded Monte Carlo of the `robust` variant over `sweep.UNCERTAIN`.
 Every run goes through `neuroadaptive.sweep` (a local Dask cluster by default, one for the whole
 study; rows stream to CSV files in `out` and a rerun resumes them). Writes `longrun.md`,
-`longrun.json` and figures. `tune()` is the rerunnable procedure behind `paper.ROBUST`.
+`longrun.json` and figures. `tune()` (kappa and nu) and `tune_preset()` (the learning rate, on
+plants drawn with `TUNING_SEED`) are the rerunnable procedures behind `paper.ROBUST`.
 """
 
 from __future__ import annotations
@@ -242,8 +243,11 @@ BOUNDEDNESS = {
                 "causes (Peterson and Narendra, 1982); that bound needs the disturbance size, "
                 "unknown here, so none is computed; below the threshold the weights are "
                 "frozen, above it the sigma bound applies.",
-    "projection": "Bounded by construction: |w| <= w_max always (tested); tracking is then "
-                  "bounded as for any bounded feedforward term.",
+    "projection": "Bounded by construction: |w| <= w_max always, for every rule and "
+                  "composition (tested), so the output is at most m c w_max; with the "
+                  "network as a bounded input to the paper's error system (eqs. 32-45) the "
+                  "tracking error is uniformly ultimately bounded whenever the feedback alone "
+                  "is (docs/paper.md R5: the theorem the robust preset rests on).",
     "smoothing": "Macnab (2019) proves uniform ultimate boundedness of the n-input smoothed "
                  "CMAC with leakage; with nu > 0 the sigma bound applies to the common mode "
                  "(rust/learn/smoothing.rs gives the argument); not computed separately.",
@@ -252,6 +256,12 @@ BOUNDEDNESS = {
                         "non-positive term to the weight Lyapunov derivative; with nu > 0 "
                         "the sigma bound of eqs. (41)-(50) holds with that term dropped "
                         "(conservative). No bound specific to it is computed.",
+    "normalized": "A rate in (0, gamma / epsilon]: every bound of the same law at a constant "
+                  "rate of at most gamma / epsilon holds.",
+    "error_normalized": "A rate in (0, gamma / epsilon]: as `normalized`; the error term's "
+                        "step is at most gamma ||phi||, whatever the error scale.",
+    "credit": "Each cell's rate is at most m gamma: every bound of the law at that rate "
+              "holds.",
 }
 
 
