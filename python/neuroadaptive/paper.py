@@ -227,8 +227,8 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
         Change("w_max", w_max,
                f"|w| <= {w_max:.4g}: the network's output is at most m c w_max = "
                f"{bound_factor:g} x the torque limit u_max = {cfg.u_max:g} N m, a bound the "
-               f"learning does not reach on the calibrated plant (docs/paper.md#r5-what-is-"
-               f"known-about-boundedness)."),
+               f"learning does not reach on the calibrated plant "
+               f"(docs/paper.md#r5-what-is-known-about-boundedness)."),
         Change("gamma", rate,
                f"gamma = {gamma:g}" + (f" / h = {rate:g}" if cfg.update != "delta" else "")
                + " from neuroadaptive.longrun.tune_preset (plants drawn from "
