@@ -50,7 +50,8 @@ ZETA = np.array([0.5, -1.25])
 
 def test_every_modification_is_exported():
     assert na.ROBUST_MODIFICATIONS == ("sigma", "e_mod", "deadzone", "projection", "smoothing",
-                                       "output_smoothing")
+                                       "output_smoothing", "normalized", "error_normalized",
+                                       "credit")
     assert tuple(na.ROBUST_MODIFICATIONS) == tuple(na._core.ROBUST_MODIFICATIONS)
 
 
@@ -173,6 +174,97 @@ def test_output_smoothing_penalises_the_change_between_samples():
     assert np.count_nonzero(p1 - p0) > 0
 
 
+def test_normalised_rates_scale_the_whole_step():
+    c = small()
+    phi2 = float(np.sum(phi_of(c, X) ** 2))
+    want = sigma_step(c, X, ZETA, 0.2 / (0.5 + phi2), 0.3)
+    c.delta_update(X, ZETA, 0.2, 0.3, robust="normalized", epsilon=0.5)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    c = small()
+    want = sigma_step(c, X, ZETA, 0.2 / (0.5 + np.linalg.norm(ZETA)), 0.3)
+    c.delta_update(X, ZETA, 0.2, 0.3, robust="error_normalized", epsilon=0.5)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+
+
+def test_credit_shares_the_step_by_the_visits():
+    c = small()
+    gamma, nu = 0.2, 0.0
+    learner = na.Learner("delta", c, robust="credit")
+    visits = np.zeros(c.memory)
+    x1 = X + np.array([0.05, 0.0, 0.0])
+    for x in (X, X, x1):
+        cells = c.active(x)
+        shares = 1.0 / (visits[cells] + 1.0)
+        scale = c.layers / shares.sum()
+        gain = np.zeros(c.memory)
+        gain[cells] = gamma * scale / (visits[cells] + 1.0)
+        phi = phi_of(c, x)
+        w = c.weights
+        on = phi > 0
+        want = w.copy()
+        want[on] = w[on] + gain[on, None] * (np.outer(phi[on], ZETA) - nu * w[on])
+        learner.update(x, ZETA, gamma, nu, 1.0)
+        np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-14)
+        visits[np.unique(cells)] += 1
+
+
+def test_compositions_apply_each_part():
+    # Output smoothing, then the projection of every weight the step moved.
+    c = small()
+    x1 = X + np.array([0.013, -0.008, 0.004])
+    gamma, nu, s, bound = 0.2, 0.01, 3.0, 0.15
+    kw = dict(robust=("output_smoothing", "projection"), smoothing=s, w_max=bound)
+    want = sigma_step(c, X, ZETA, gamma, nu)
+    moved = phi_of(c, X) > 0
+    want[moved] = np.clip(want[moved], -bound, bound)
+    c.delta_update(X, ZETA, gamma, nu, **kw)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    w = c.weights
+    p0, p1 = phi_of(c, X), phi_of(c, x1)
+    want = sigma_step(c, x1, ZETA, gamma, nu) - gamma * s * np.outer(p1 - p0, p1 @ w - p0 @ w)
+    moved = (p1 > 0) | (p1 != p0)
+    want[moved] = np.clip(want[moved], -bound, bound)
+    c.delta_update(x1, ZETA, gamma, nu, **kw)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-14)
+    assert np.abs(c.weights[moved]).max() <= bound
+    learner = na.Learner("simpson", small(), robust=("projection", "output_smoothing"),
+                         smoothing=1.0, w_max=0.3)
+    assert learner.robust == ("projection", "output_smoothing")
+    assert na.Learner("delta", small(), robust=["sigma", "projection"], w_max=1.0).robust \
+        == "projection"
+    with pytest.raises(ValueError, match="do not compose"):
+        small().delta_update(X, ZETA, 0.2, 0.0, robust=("smoothing", "output_smoothing"),
+                             smoothing=1.0)
+    with pytest.raises(ValueError, match="do not compose"):
+        na.ExperimentConfig(robust=("smoothing", "output_smoothing"), smoothing=1.0)
+    with pytest.raises(ValueError, match="^w_max:"):
+        na.ExperimentConfig(robust=("output_smoothing", "projection"), smoothing=1.0)
+    # One spelling: a one-name tuple is the name; "+" joins names; order does not matter.
+    cfg = na.ExperimentConfig(robust=("output_smoothing",), smoothing=1.0)
+    assert cfg.robust == "output_smoothing" and cfg == na.ExperimentConfig(
+        robust="output_smoothing", smoothing=1.0)
+    two = na.ExperimentConfig(robust="projection+output_smoothing", smoothing=1.0, w_max=1.0)
+    assert two.robust == ("projection", "output_smoothing") == two.robust_names
+    assert two.core_config()["robust"] == "projection+output_smoothing"
+    assert na.ExperimentConfig.from_dict(two.to_dict()) == two
+
+
+# Experiment 4 in the robust variant of before composition (single-name output smoothing,
+# kappa = 2e-3, nu = 0) on the calibrated plant, 3 trials: per-trial RMS (deg). Measured at
+# bf5f26d; re-pin here after a change of the plant's last bits.
+SINGLE_NAME_PINNED = [1.4061095701620074, 1.383645094304213, 1.2989639323338094]
+
+
+def test_a_single_name_keeps_its_bits():
+    cfg = paper.experiment(4, plant="calibrated").replace(
+        nu=0.0, learn=(False,) * 4 + (True,) * 2, robust="output_smoothing",
+        smoothing=2e-3 * 50.0**2)
+    res = na.run(cfg, trials=len(SINGLE_NAME_PINNED))
+    assert res.rms_deg.tolist() == SINGLE_NAME_PINNED
+    as_tuple = na.run(cfg.replace(robust=("output_smoothing", "sigma")), trials=3)
+    assert as_tuple.rms_deg.tolist() == SINGLE_NAME_PINNED
+
+
 def test_bad_values_name_the_field():
     c = small()
     for kwargs, field in ((dict(robust="projection"), "w_max"),
@@ -250,13 +342,19 @@ def test_variants_by_name():
     assert learning.learn == (False,) * 4 + (True,) * 2
     robust = paper.variant(cfg, "robust")
     h = 1.0 / cfg.frequency_hz
-    assert robust.robust == "output_smoothing"
+    assert set(robust.robust_names) == {"output_smoothing", "projection",
+                                        *paper.ROBUST["modifications"]}
     assert robust.smoothing == pytest.approx(paper.ROBUST["kappa"] / h**2)
     assert robust.nu == paper.ROBUST["nu"] and robust.learn == learning.learn
+    assert robust.gamma == paper.ROBUST["gamma"] and robust.epsilon == paper.ROBUST["epsilon"]
+    # The bound: the output, at most m c w_max, is bound_factor x the torque limit.
+    c = cfg.norm / math.sqrt(cfg.layers)
+    assert cfg.layers * c * robust.w_max == pytest.approx(paper.ROBUST["bound_factor"]
+                                                         * cfg.u_max)
     assert "(robust)" in robust.name
-    # An integrated rule keeps the learning variant's gamma / h.
+    # An integrated rule takes the preset's gamma / h.
     r1 = paper.variant(paper.experiment(1), "robust")
-    assert r1.gamma == pytest.approx(paper.experiment(1).gamma * paper.experiment(1).frequency_hz)
+    assert r1.gamma == pytest.approx(paper.ROBUST["gamma"] * paper.experiment(1).frequency_hz)
     with pytest.raises(ValueError, match="variant"):
         paper.variant(cfg, "fast")
     # The rigid arm's network has only u_k: every variant keeps its two outputs learning.
@@ -320,3 +418,49 @@ def test_cli_run_prints_drift_and_longrun_writes(tmp_path, capsys):
     data = json.loads((tmp_path / "longrun.json").read_text())
     assert set(data["experiments"]) == {"2", "4"} and data["montecarlo"] == []
     assert (tmp_path / "exp2.csv").exists() and (tmp_path / "exp4.csv").exists()
+
+
+def test_draw_verdict_and_trials_to():
+    assert longrun.trials_to([3.0, 2.0, 0.9, 0.5], 1.0) == 3
+    assert longrun.trials_to([3.0, 2.0], 1.0) is None
+    cfg = paper.variant(paper.experiment(4), "robust")
+    rms = [4.0] + [0.9] * 199
+    row = {"rms_curve": rms, "weight_curve": [0.1] * 200, **drift_summary(rms, [0.1] * 200),
+           "diverged": False, "error": None}
+    v = longrun.draw_verdict(cfg, row, 4.0)
+    assert v["to_half"] == 2 and v["to_quarter"] == 2 and v["learns"] and v["lasts"]
+    assert v["passes"] and v["in_bound"] and v["final_over_baseline"] == pytest.approx(0.225)
+    out = longrun.draw_verdict(cfg, {**row, "weight_curve": [2 * cfg.w_max] * 200}, 4.0)
+    assert out["in_bound"] is False and not out["lasts"] and not out["passes"]
+    slow = longrun.draw_verdict(cfg, row, 3.0)
+    assert slow["to_quarter"] is None and not slow["learns"] and slow["lasts"]
+
+
+def test_tune_preset_scores_the_candidates(tmp_path):
+    cands = {k: longrun.CANDIDATES[k] for k in list(longrun.CANDIDATES)[:2]}
+    with ThreadPoolExecutor(2) as ex:
+        res = longrun.tune_preset(1, 3, experiments=(4,), candidates=cands, executor=ex,
+                                  out=tmp_path)
+    assert [s["candidate"] for s in res["scores"]] == list(cands)
+    assert res["choice"] in cands and len(res["rows"]) == 2
+    assert all(r["baseline_rms_deg"] > 0 for r in res["rows"])
+    assert res["seed"] == longrun.TUNING_SEED != 0
+
+
+# The robust preset (output smoothing, projection, error-normalised rate) on experiment 4 and
+# the calibrated plant, 5 trials: per-trial RMS (deg) and max |w|. Measured at 3cedd4a; re-pin
+# here after a change of the plant's or the network's last bits. The long runs behind the
+# preset are `neuroadaptive longrun` and benches/soak.py, not CI.
+PRESET_PINNED = ([1.296262556859186, 1.0820876277830662, 0.8165072443049874,
+                  0.6257406453803057, 0.462178054191342],
+                 [0.050110426236005624, 0.08949577973454277, 0.12416120684853164,
+                  0.15133699721024998, 0.172792823124296])
+
+
+def test_the_robust_preset_learns_fast_inside_its_bound():
+    rms, w = PRESET_PINNED
+    cfg = paper.variant(paper.experiment(4, plant="calibrated"), "robust")
+    res = na.run(cfg, trials=len(rms))
+    assert res.rms_deg.tolist() == rms and res.max_weight.tolist() == w
+    assert res.max_weight.max() < cfg.w_max  # the projection has not acted
+    assert rms[-1] < 0.5 * rms[0]  # it halves its first trial's error within 5 trials
