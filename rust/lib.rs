@@ -30,6 +30,7 @@ pub mod cmac;
 pub mod control;
 pub mod error;
 pub mod learn;
+pub mod math;
 pub mod persist;
 pub mod plant;
 pub mod sensors;

@@ -7,6 +7,7 @@
 //! differencing, no allocation.
 
 use crate::error::{require_all_finite, Error, Result};
+use crate::math::sin_cos;
 use nalgebra::Vector2;
 use std::f64::consts::PI;
 
@@ -135,7 +136,7 @@ impl Sinusoid {
         for i in 0..2 {
             let a = self.amplitude[i];
             let w = self.omega[i];
-            let (s, c) = (w * t + self.phase[i]).sin_cos();
+            let (s, c) = sin_cos(w * t + self.phase[i]);
             let w2 = w * w;
             out.theta[i] = a * s + self.offset[i];
             out.d1[i] = a * w * c;

@@ -18,6 +18,7 @@
 use super::links::{Friction, LinkData, LinkInertia, Payload, TABLE1_ROTOR_INERTIA};
 use super::Plant;
 use crate::error::{require_non_negative, require_positive, Result};
+use crate::math::sin_cos;
 use nalgebra::{Matrix2, SVector, Vector2};
 
 /// The flexible arm's state dimension.
@@ -176,7 +177,7 @@ impl Plant<FLEXIBLE_STATES> for FlexibleJointArm {
         let dth = Vector2::new(x[2], x[3]);
         let dphi = Vector2::new(x[6], x[7]);
         let spring = self.spring_torque(x);
-        let (s2, c2) = x[1].sin_cos();
+        let (s2, c2) = sin_cos(x[1]);
         let rhs = spring
             - self.inertia.coriolis_sin(s2, &dth)
             - self.params.link_viscous.component_mul(&dth);

@@ -15,6 +15,7 @@
 //! Here `m2`, `lc2` and `I2` are link 2 *combined with the payload* (see [`Payload`]).
 
 use crate::error::{require_non_negative, require_positive, Error, Result};
+use crate::math::sin_cos;
 use nalgebra::{Matrix2, Vector2};
 
 /// Table 1: the rotors' equivalent inertias `J` after gear reduction (kg m^2).
@@ -161,7 +162,7 @@ impl LinkInertia {
     /// The inertia matrix `M(theta)` of eq. (1) / (51); it depends on `theta2` only.
     #[inline]
     pub fn mass_matrix(&self, theta2: f64) -> Matrix2<f64> {
-        self.mass_matrix_cos(theta2.cos())
+        self.mass_matrix_cos(sin_cos(theta2).1)
     }
 
     /// `M(theta)` from `cos(theta2)`.

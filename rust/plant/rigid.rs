@@ -14,6 +14,7 @@
 use super::links::{Friction, LinkData, LinkInertia, Payload, TABLE1_ROTOR_INERTIA};
 use super::Plant;
 use crate::error::{require_non_negative, Result};
+use crate::math::sin_cos;
 use nalgebra::{Matrix2, SVector, Vector2};
 
 /// The rigid arm's state dimension.
@@ -117,7 +118,7 @@ impl Plant<RIGID_STATES> for RigidArm {
     #[inline]
     fn derivative(&self, x: &RigidState, u: &Vector2<f64>) -> RigidState {
         let dth = Vector2::new(x[2], x[3]);
-        let (s2, c2) = x[1].sin_cos();
+        let (s2, c2) = sin_cos(x[1]);
         let rhs = u
             - self.inertia.coriolis_sin(s2, &dth)
             - self.params.rotor_friction.torque(&dth)

@@ -1,0 +1,160 @@
+//! Elementary functions for the hot loops, in plain multiplies and adds in a fixed order (no
+//! FMA, no libm), so they give the same bits on every processor and compiler, which libm does
+//! not promise.
+
+/// `2 / pi`, rounded.
+const INV_PIO2: f64 = 6.366_197_723_675_814e-1;
+/// `pi / 2` in three parts of 33 significant bits each (fdlibm's `pio2_1`, `pio2_2`,
+/// `pio2_3`): `k PIO2_i` is exact for `|k| < 2^20`.
+const PIO2_1: f64 = 1.570_796_326_734_125_6;
+const PIO2_2: f64 = 6.077_100_506_303_966e-11;
+const PIO2_3: f64 = 2.022_266_248_711_166_5e-21;
+/// `1.5 * 2^52`: `(y + ROUND) - ROUND` rounds `|y| < 2^51` to the nearest integer (ties to
+/// even, the same for `y` and `-y`), without SSE4.1's `roundsd` or a libm call.
+const ROUND: f64 = 6_755_399_441_055_744.0;
+/// Beyond `|x| = 2^19 pi / 2` the quadrant `k` could reach `2^20` and `k PIO2_1` round:
+/// [`sin_cos`] hands such arguments (and NaN, infinities) to libm.
+pub const SIN_COS_REDUCTION_LIMIT: f64 = 823_549.664_582_643_2;
+/// fdlibm's `__kernel_sin`: `sin r = r + r^3 S(r^2)` within `2^-58` relative on
+/// `|r| <= pi / 4`.
+const SIN: [f64; 6] = [
+    -1.666_666_666_666_663_2e-1,
+    8.333_333_333_322_49e-3,
+    -1.984_126_982_985_795e-4,
+    2.755_731_370_707_007e-6,
+    -2.505_076_025_340_686_3e-8,
+    1.589_690_995_211_55e-10,
+];
+/// fdlibm's `__kernel_cos`: `cos r = 1 - r^2 / 2 + r^4 C(r^2)` within `2^-58` on
+/// `|r| <= pi / 4`.
+const COS: [f64; 6] = [
+    4.166_666_666_666_660_2e-2,
+    -1.388_888_888_887_411e-3,
+    2.480_158_728_947_673e-5,
+    -2.755_731_435_139_066_3e-7,
+    2.087_572_321_298_175e-9,
+    -1.135_964_755_778_819_5e-11,
+];
+
+/// `(sin x, cos x)` without libm: Cody and Waite's reduction `r = x - k pi / 2` (`k` the
+/// nearest integer to `2 x / pi`, `pi / 2` in three parts, the first product exact), then
+/// fdlibm's minimax polynomials on `|r| <= pi / 4` (Estrin's scheme: an RK4 stage waits on
+/// this latency; the cosine's `1 - r^2 / 2` compensated as fdlibm does) and the quadrant
+/// `k mod 4` by swaps and sign flips.
+///
+/// Error bound, for `|x| < SIN_COS_REDUCTION_LIMIT` (`2^19 pi / 2`): the reduced `r` carries
+/// two roundings (`<= 2^-52 |r|`) and the dropped tail of `pi / 2` (`<= 2^19 * 8.5e-32 =
+/// 4.5e-26` absolute), the polynomials `2^-58` and their evaluation below 1 ulp, so each result
+/// is within about 2 ulp of the true value plus `4.5e-26` (`4.4e-16` absolute at most); the
+/// test against libm finds at most 2 ulp of difference beyond that `4.5e-26` over `|x| <= 1e5`,
+/// near the zeros and for tiny arguments, and at most 1 ulp over the plant's `|x| <= pi`.
+/// Exact at 0 (`sin 0 = 0`, `sin -0 = -0`, `cos 0 = 1`) and odd/even exactly: `sin_cos(-x) =
+/// (-sin x, cos x)` bit for bit.
+/// Other arguments (beyond the limit, NaN, infinities) go to libm's `sin_cos`.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    // NaN fails the comparison too.
+    if !(x.abs() < SIN_COS_REDUCTION_LIMIT) {
+        return x.sin_cos();
+    }
+    if x == 0.0 {
+        return (x, 1.0); // keeps the sign of -0 (the polynomial below would not)
+    }
+    let k = (x * INV_PIO2 + ROUND) - ROUND;
+    // x - k PIO2_1 is exact (an exact product, then Sterbenz); two rounded subtractions.
+    let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
+    let z = r * r;
+    let z2 = z * z;
+    let z4 = z2 * z2;
+    let (s, c) = (&SIN, &COS);
+    let ps = (s[0] + s[1] * z) + (s[2] + s[3] * z) * z2 + (s[4] + s[5] * z) * z4;
+    let sin_r = r + r * z * ps;
+    let pc = (c[0] + c[1] * z) + (c[2] + c[3] * z) * z2 + (c[4] + c[5] * z) * z4;
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let cos_r = w + (((1.0 - w) - hz) + z * z * pc);
+    // Quadrant q = k mod 4 (two's complement: -1 is 3): sin x = (s, c, -s, -c)[q],
+    // cos x = (c, -s, -c, s)[q].
+    let q = k as i64 as u64;
+    let (a, b) = if q & 1 == 0 {
+        (sin_r, cos_r)
+    } else {
+        (cos_r, sin_r)
+    };
+    let sin_sign = (q & 2) << 62;
+    let cos_sign = ((q + 1) & 2) << 62;
+    (
+        f64::from_bits(a.to_bits() ^ sin_sign),
+        f64::from_bits(b.to_bits() ^ cos_sign),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The distance from `y` to the libm value `want` in units of the last place of `want`,
+    /// after the absolute allowance for the dropped tail of `pi / 2` (`TAIL`).
+    fn ulps(y: f64, want: f64) -> f64 {
+        let ulp = f64::from_bits(want.abs().max(f64::MIN_POSITIVE).to_bits() + 1) - want.abs();
+        ((y - want).abs() - TAIL).max(0.0) / ulp
+    }
+
+    /// `2^19` times the part of `pi / 2` beyond the three (`8.5e-32`).
+    const TAIL: f64 = 4.5e-26;
+
+    fn check(x: f64, worst: &mut f64) {
+        let (s, c) = sin_cos(x);
+        *worst = worst.max(ulps(s, x.sin())).max(ulps(c, x.cos()));
+        let (ns, nc) = sin_cos(-x);
+        assert_eq!(
+            (ns.to_bits(), nc.to_bits()),
+            ((-s).to_bits(), c.to_bits()),
+            "odd and even at {x}"
+        );
+    }
+
+    #[test]
+    fn sin_cos_agrees_with_libm_to_2_ulp() {
+        // The plant's angles: 1 ulp.
+        let mut plant = 0.0f64;
+        for i in -200_000..=200_000 {
+            check(i as f64 * 1.6e-5, &mut plant);
+        }
+        assert!(plant <= 1.0, "{plant} ulp");
+        let mut worst = 0.0f64;
+        // Dense over the plant's angles, then wide, then near the multiples of pi / 2 (where
+        // the reduction cancels) and tiny arguments.
+        for i in 0..=400_000 {
+            check(i as f64 * 2e-5, &mut worst);
+            check(i as f64 * 0.25 + 0.1, &mut worst);
+            check(1e-300 * i as f64, &mut worst);
+        }
+        for k in 1..=20_000i32 {
+            let x = k as f64 * std::f64::consts::FRAC_PI_2;
+            for d in [0.0, 1e-12, -1e-7, 3e-3] {
+                check(x + d, &mut worst);
+            }
+        }
+        for x in [1e-8, 0.785_398_163_397_448_3, 1.0, 3.0, 1e3, 8e5, 823_549.0] {
+            check(x, &mut worst);
+        }
+        assert!(worst <= 2.0, "{worst} ulp");
+    }
+
+    #[test]
+    fn sin_cos_exact_at_zero_and_falls_back_beyond_its_range() {
+        assert_eq!(sin_cos(0.0), (0.0, 1.0));
+        let (s, c) = sin_cos(-0.0);
+        assert!(s == 0.0 && s.is_sign_negative() && c == 1.0);
+        for x in [1e6, -3e12, f64::INFINITY, f64::NAN] {
+            let (s, c) = sin_cos(x);
+            let (ws, wc) = x.sin_cos();
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (ws.to_bits(), wc.to_bits()),
+                "{x}"
+            );
+        }
+    }
+}
