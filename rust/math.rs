@@ -89,9 +89,55 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     )
 }
 
+/// `2^52`: every double at least this large in magnitude is an integer.
+const INTEGRAL: f64 = 4_503_599_627_370_496.0;
+
+/// `x` rounded to the nearest integer, ties away from zero: `f64::round` bit for bit (the sign
+/// of zero included), without its libm call (x86-64 before SSE4.1 has no rounding
+/// instruction): truncation through `i64`, then one step away from zero when the exact
+/// remainder is at least 1/2, branch-free (the encoders' readings, 4 a fast step).
+#[inline]
+pub fn round(x: f64) -> f64 {
+    if !(x.abs() < INTEGRAL) {
+        return x; // already an integer, or NaN, or infinite
+    }
+    let t = ((x as i64) as f64).copysign(x);
+    let bump = f64::from(u8::from((x - t).abs() >= 0.5)); // x - t is exact
+    t + bump.copysign(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn round_is_f64_round_bit_for_bit() {
+        let mut cases = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -2.5,
+            0.499_999_999_999_999_94,
+            -0.499_999_999_999_999_94,
+            INTEGRAL - 0.5,
+            -(INTEGRAL - 0.5),
+            INTEGRAL,
+            1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE,
+        ];
+        for i in -100_000..=100_000 {
+            let x = i as f64;
+            cases.extend([x * 0.25, x * 0.1 + 0.05, x * 37.7 + 0.5, x * 1e9 + 0.5]);
+        }
+        for x in cases {
+            assert_eq!(round(x).to_bits(), x.round().to_bits(), "{x}");
+        }
+        assert!(round(f64::NAN).is_nan());
+    }
 
     /// The distance from `y` to the libm value `want` in units of the last place of `want`,
     /// after the absolute allowance for the dropped tail of `pi / 2` (`TAIL`).

@@ -6,6 +6,7 @@
 //! truncated at +-1 N m.
 
 use crate::error::{require_positive, Error, Result};
+use crate::math;
 use nalgebra::{Complex, Vector2};
 use std::f64::consts::PI;
 
@@ -130,7 +131,7 @@ impl Encoder {
     pub fn quantize(&self, angle: f64) -> f64 {
         match self.mode {
             Quantization::Off => angle,
-            Quantization::Nearest => (angle / self.resolution).round() * self.resolution,
+            Quantization::Nearest => math::round(angle / self.resolution) * self.resolution,
             Quantization::Floor => (angle / self.resolution).floor() * self.resolution,
         }
     }
