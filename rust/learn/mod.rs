@@ -357,29 +357,43 @@ impl Learner {
         let (zeta, step) = (&args.zeta[..k], &self.step[..k]);
         let (scratch, rest) = self.row.split_at_mut(k);
         let mut n = 0;
-        let layers = cells.iter().zip(active.multiplicity()).enumerate();
-        for (l, (&cell, &p)) in layers.filter(|(_, (_, &p))| p > 0) {
-            let phi = f64::from(p) * c;
-            let row = &w[cell as usize * k..][..k];
-            s.cells[n] = cell;
-            let fk = if direct {
-                &mut scratch[..]
-            } else {
-                &mut s.f[n * k..][..k]
-            };
-            match smooth {
-                None => integrand::<K>(fk, gamma, phi, zeta, leak, row),
-                Some((grad, gain)) => {
-                    let g = &grad[l * k..][..k];
-                    for j in 0..k {
-                        fk[j] = gamma * (phi * zeta[j] - leak * row[j] - gain * g[j]);
+        if direct && smooth.is_none() && K > 0 {
+            n = delta_in_place::<K>(
+                w,
+                cells,
+                active.multiplicity(),
+                c,
+                gamma,
+                leak,
+                zeta,
+                step,
+                s,
+            );
+        } else {
+            let layers = cells.iter().zip(active.multiplicity()).enumerate();
+            for (l, (&cell, &p)) in layers.filter(|(_, (_, &p))| p > 0) {
+                let phi = f64::from(p) * c;
+                let row = &w[cell as usize * k..][..k];
+                s.cells[n] = cell;
+                let fk = if direct {
+                    &mut scratch[..]
+                } else {
+                    &mut s.f[n * k..][..k]
+                };
+                match smooth {
+                    None => integrand::<K>(fk, gamma, phi, zeta, leak, row),
+                    Some((grad, gain)) => {
+                        let g = &grad[l * k..][..k];
+                        for j in 0..k {
+                            fk[j] = gamma * (phi * zeta[j] - leak * row[j] - gain * g[j]);
+                        }
                     }
                 }
+                if direct {
+                    add_product::<K>(&mut w[cell as usize * k..][..k], step, fk);
+                }
+                n += 1;
             }
-            if direct {
-                add_product::<K>(&mut w[cell as usize * k..][..k], step, fk);
-            }
-            n += 1;
         }
         if let Some(gain) = output_smoothing {
             if self.has_previous {
@@ -408,6 +422,44 @@ impl Learner {
         }
         s.len = n;
     }
+}
+
+/// The delta rule's rows without a weight smoother, each row read and moved in one pass:
+/// `f = gamma (phi zeta - leak w)` ([`integrand`]), then `w += step f` ([`add_product`]), the
+/// same operations in the same order, so the same bits; the distinct cells go to the ring
+/// slot. Returns their count.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn delta_in_place<const K: usize>(
+    w: &mut [f64],
+    cells: &[u32],
+    mult: &[u32],
+    c: f64,
+    gamma: f64,
+    leak: f64,
+    zeta: &[f64],
+    step: &[f64],
+    slot: &mut Sample,
+) -> usize {
+    let (Ok(z), Ok(st)) = (<&[f64; K]>::try_from(zeta), <&[f64; K]>::try_from(step)) else {
+        unreachable!("zeta and step hold K outputs");
+    };
+    let (rows, _) = w.as_chunks_mut::<K>();
+    let mut n = 0;
+    for (&cell, &p) in cells.iter().zip(mult) {
+        if p == 0 {
+            continue;
+        }
+        let phi = f64::from(p) * c;
+        let row = &mut rows[cell as usize];
+        for j in 0..K {
+            let f = gamma * (phi * z[j] - leak * row[j]);
+            row[j] += st[j] * f;
+        }
+        slot.cells[n] = cell;
+        n += 1;
+    }
+    n
 }
 
 // The row loops: on arrays of `K` outputs (`K > 0`, so they unroll and vectorise), else on
