@@ -199,8 +199,8 @@ def test_calibrated_plant_reproduces_the_fit_and_the_pretuned_divergence():
     r = na.run(na.paper.baseline("backstepping", plant="calibrated"), trials=3)
     rms = math.sqrt(np.mean(r.rms_deg**2))
     assert rms == pytest.approx(out["backstepping"]["rms_deg"], rel=1e-12)
-    # The stored value predates the rational Coulomb curve (within 1e-9 of tanh): 1e-10 apart.
-    assert rms == pytest.approx(cal.CALIBRATED_RMS["backstepping"], rel=1e-9)
+    # The stored value, re-pinned for the rational Coulomb curve and the in-house sin_cos.
+    assert rms == pytest.approx(cal.CALIBRATED_RMS["backstepping"], rel=1e-12)
 
 
 def test_reduced_fit_lands_on_calibrated_at_the_feasibility_boundary():

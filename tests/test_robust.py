@@ -202,12 +202,14 @@ def test_the_controller_applies_the_modification():
 # The default (sigma) results of the version before the robust modifications existed (commit
 # a67d38d, built and run separately): per-trial RMS (deg) and max |w| of the learning variant,
 # with viscous rotor friction only (the Coulomb term's tanh has since become a rational
-# approximation within 3e-11, which moves the last bits of trials with Coulomb friction).
+# approximation within 3e-11, which moves the last bits of trials with Coulomb friction), re-pinned
+# once for the in-house sin_cos of the plant and the trajectory (within 2 ulp of libm), which
+# moves the last bits (the first differences at the 14th digit).
 PINNED = {
-    4: ([0.4644416997934631, 0.3561060658785425, 0.3550205421801561, 0.3531116632753167],
-        [0.00863186358342154, 0.016696810451910085, 0.027893993679299508,
+    4: ([0.46444169979345923, 0.3561060658785277, 0.3550205421801244, 0.3531116632753015],
+        [0.008631863583421542, 0.016696810451910085, 0.027893993679299508,
          0.03318265303679924]),
-    1: ([0.4633945986405545, 0.3553938605494345, 0.3605749259638516],
+    1: ([0.4633945986405343, 0.35539386054941774, 0.36057492596381496],
         [0.036654071741245, 0.12570947946581257, 0.3025928819910458]),
 }
 

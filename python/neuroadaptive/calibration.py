@@ -78,10 +78,11 @@ CALIBRATED: dict[str, float] = {"rotor_viscous": CALIBRATED_PLANT["rotor_viscous
                                 "rotor_coulomb": CALIBRATED_PLANT["rotor_coulomb"][0],
                                 "payload_inertia": CALIBRATED_PLANT["payload_inertia"]}
 
-#: Fig. 3's two RMS values (deg, over three trials) on the plant `CALIBRATED`, as the fit
-#: found them; residuals ln(model / paper): backstepping -1.227, tuned PID -0.541.
-CALIBRATED_RMS: dict[str, float] = {"backstepping": 1.4651485307026548,
-                                    "pid_tuned": 4.774802679861907}
+#: Fig. 3's two RMS values (deg, over three trials) on the plant `CALIBRATED` (the fit found
+#: them within 2e-10 before the rational Coulomb curve and the in-house sin_cos moved the last
+#: bits; re-pinned for both); residuals ln(model / paper): backstepping -1.227, tuned PID -0.541.
+CALIBRATED_RMS: dict[str, float] = {"backstepping": 1.4651485305664949,
+                                    "pid_tuned": 4.774802679679414}
 
 FIG3: dict[str, Any] = dict(_tables.FIG3)
 PLATFORM: dict[str, Any] = dict(_tables.PLATFORM)
