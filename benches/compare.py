@@ -29,6 +29,13 @@
 
 `python benches/compare.py envs` runs section 6 alone.
 
+7. `python benches/compare.py --baseline PYTHON` (alone): the targets of speed, round three,
+   against another wheel (PYTHON an interpreter with it installed): the CMAC cycle at m = 400,
+   one trial of experiment 4 in the `robust` and the `learning` variant, the baseline's
+   `reproduce` work and the 8-run sweep, each in a fresh process per interpreter, alternating,
+   the minimum of several, printed as ratios new / baseline (`BASELINE_WORKER` says how the
+   same work is built for both).
+
 Every row is the median of several repeats (`COMPARE_REPEATS`, default 5); the `+-` column is
 half the min-max range of the repeats relative to the median: how noisy the machine was.
 """
@@ -410,8 +417,142 @@ def env_targets(versus_run: float, versus_pendulum: float) -> str:
             f"{versus_pendulum:.1f} x ({verdict(versus_pendulum >= 2)})")
 
 
+# --- 7. against a baseline wheel ------------------------------------------------------------
+
+#: The timings `--baseline PYTHON` takes under both interpreters, in a fresh process each time.
+#: Every task builds its work from what both wheels accept: experiment 4 on the calibrated
+#: plant (the baseline's default plant; this wheel's `paper.PLANTS["calibrated"]`: no stiction,
+#: no loop delay, unit torque gains), and `reproduce`'s runs as a list of config dicts that the
+#: `plan` task writes under the baseline interpreter (its own `report.plan`, trade-off grid,
+#: baselines and long-run variants: the work of its `reproduce` but the fault section), which
+#: each wheel reads back with `from_dict` and runs with `run_many` on one thread pool of all
+#: the cores, as its `reproduce` does.
+BASELINE_WORKER = """
+import json, os, sys, time
+from concurrent.futures import ThreadPoolExecutor
+import neuroadaptive as na
+
+def calibrated():
+    plants = getattr(na.paper, "PLANTS", None)
+    return {} if plants is None else dict(plants["calibrated"])  # the baseline: its default
+
+def config(d):
+    return na.ExperimentConfig.from_dict({**d, **calibrated()})
+
+def trial(variant):
+    cfg = na.paper.variant(na.paper.experiment(4, **calibrated()), variant)
+    na.run(cfg, trials=1)  # warm-up
+    best = float("inf")
+    for _ in range(3):
+        t = time.perf_counter()
+        na.run(cfg, trials=1)
+        best = min(best, time.perf_counter() - t)
+    return best
+
+def plan(trials, long_trials, path):
+    from neuroadaptive import report
+    plant = dict(na.paper.CALIBRATED_PLANT)
+    learning = na.paper.variant(na.paper.experiment(4, **plant), "learning")
+    runs = [(r.config, trials) for r in report.plan(trials, None, plant)]
+    runs += [(learning.replace(frequency_hz=f, layers=m), trials)
+             for f in report.TRADEOFF_GRID["frequency_hz"]
+             for m in report.TRADEOFF_GRID["layers"]]
+    runs += [(na.paper.baseline(n, **plant), 3) for n in na.paper.BASELINES]
+    runs += [(na.paper.variant(na.paper.experiment(4, **plant), v), long_trials)
+             for v in na.paper.VARIANTS]
+    with open(path, "w") as f:
+        json.dump([(c.to_dict(), n) for c, n in runs], f)
+    return 0.0
+
+def reproduce_work(path):
+    with open(path) as f:
+        runs = [(config(d), n) for d, n in json.load(f)]
+    groups = {}
+    for c, n in runs:
+        groups.setdefault(n, []).append(c)
+    t = time.perf_counter()
+    with ThreadPoolExecutor(os.cpu_count() or 1) as pool, ThreadPoolExecutor(len(groups)) as d:
+        # The longest group first, each group one run_many on the shared pool.
+        futures = [d.submit(na.run_many, cfgs, trials=n, executor=pool)
+                   for n, cfgs in sorted(groups.items(), reverse=True)]
+        for f in futures:
+            f.result()
+    return time.perf_counter() - t
+
+def sweep():
+    base = na.paper.experiment(4, **calibrated())
+    grid = {"frequency_hz": [50.0, 100.0], "layers": [100, 200, 300, 400]}
+    t = time.perf_counter()
+    na.sweep(base, grid, trials=60)
+    return time.perf_counter() - t
+
+if __name__ == "__main__":
+    task = sys.argv[1]
+    if task == "cycle":
+        print(min(na.bench.cycle_ns(400, 40_000) for _ in range(3)) * 1e-9)
+    elif task in ("robust", "learning"):
+        print(trial(task))
+    elif task == "plan":
+        print(plan(int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]))
+    elif task == "reproduce":
+        print(reproduce_work(sys.argv[2]))
+    elif task == "sweep":
+        print(sweep())
+"""
+
+#: The targets of speed, round three: new / baseline at most this.
+BASELINE_TARGETS = {"cycle": 0.65, "robust": 0.6, "learning": 0.7, "reproduce": 0.6}
+
+
+def compare_baseline(python: str, repeats: int) -> dict[str, float]:
+    """Each task in a fresh process under this interpreter and under `python`, alternating,
+    `repeats` times; the minimum of each side, and the ratio new / baseline."""
+    import subprocess
+    import tempfile
+    trials = int(os.environ.get("COMPARE_REPORT_TRIALS", "150"))
+    long_trials = 1000 * trials // 150  # the report's LONG_TRIALS at its default 150 trials
+    print(f"7. against the baseline {python}: minimum of {repeats} alternating runs, each in a "
+          f"fresh process ({trials} trials per reproduce run, {long_trials} long-run trials)")
+    ratios = {}
+    with tempfile.TemporaryDirectory() as d:
+        script = Path(d) / "baseline_worker.py"
+        script.write_text(BASELINE_WORKER)
+        runs = Path(d) / "runs.json"
+
+        def once(interpreter: str, *args: object) -> float:
+            out = subprocess.run([interpreter, str(script), *map(str, args)], text=True,
+                                 capture_output=True, check=True, cwd=d).stdout
+            return float(out.split()[-1])
+
+        once(python, "plan", trials, long_trials, runs)
+        tasks = {"cycle": ("CMAC cycle, m = 400 (bench.cycle_ns)", ()),
+                 "robust": ("one trial, experiment 4, robust variant", ()),
+                 "learning": ("one trial, experiment 4, learning variant", ()),
+                 "reproduce": ("the baseline's reproduce work (run_many, thread pool)", (runs,)),
+                 "sweep": ("the 8-run sweep, default executor (cold)", ())}
+        for task, (what, args) in tasks.items():
+            best = {"new": math.inf, "old": math.inf}
+            for _ in range(repeats if task != "reproduce" else max(2, repeats // 2)):
+                for side, interpreter in (("new", sys.executable), ("old", python)):
+                    best[side] = min(best[side], once(interpreter, task, *args))
+            ratios[task] = best["new"] / best["old"]
+            target = BASELINE_TARGETS.get(task)
+            verdict = "" if target is None else (
+                f"  (target <= {target}: {'met' if ratios[task] <= target else 'not met'})")
+            print(f"  {what:<56} {fmt(best['new']):>9} vs {fmt(best['old']):>9}  "
+                  f"new / old = {ratios[task]:.3f}{verdict}", flush=True)
+    return ratios
+
+
 def main() -> None:
     repeats = int(os.environ.get("COMPARE_REPEATS", "5"))
+    if sys.argv[1:2] == ["--baseline"]:
+        if len(sys.argv) != 3:
+            raise SystemExit("usage: compare.py --baseline PYTHON")
+        print(f"neuroadaptive {na.__version__}, {cpu_model()}, {os.cpu_count()} CPUs, "
+              f"load average {os.getloadavg()[0]:.2f}, Python {sys.version.split()[0]}")
+        compare_baseline(sys.argv[2], repeats)
+        return
     print(f"neuroadaptive {na.__version__}, {cpu_model()}, {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.2f}, Python {sys.version.split()[0]}, "
           f"{time.strftime('%Y-%m-%d')}; medians of {repeats} repeats")
