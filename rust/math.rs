@@ -3,37 +3,37 @@
 //! not promise.
 
 /// `2 / pi`, rounded.
-const INV_PIO2: f64 = 6.366_197_723_675_814e-1;
+const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
 /// `pi / 2` in three parts of 33 significant bits each (fdlibm's `pio2_1`, `pio2_2`,
 /// `pio2_3`): `k PIO2_i` is exact for `|k| < 2^20`.
-const PIO2_1: f64 = 1.570_796_326_734_125_6;
-const PIO2_2: f64 = 6.077_100_506_303_966e-11;
-const PIO2_3: f64 = 2.022_266_248_711_166_5e-21;
+const PIO2_1: f64 = 1.5707963267341256;
+const PIO2_2: f64 = 6.077100506303966e-11;
+const PIO2_3: f64 = 2.0222662487111665e-21;
 /// `1.5 * 2^52`: `(y + ROUND) - ROUND` rounds `|y| < 2^51` to the nearest integer (ties to
 /// even, the same for `y` and `-y`), without SSE4.1's `roundsd` or a libm call.
-const ROUND: f64 = 6_755_399_441_055_744.0;
+const ROUND: f64 = 6755399441055744.0;
 /// Beyond `|x| = 2^19 pi / 2` the quadrant `k` could reach `2^20` and `k PIO2_1` round:
 /// [`sin_cos`] hands such arguments (and NaN, infinities) to libm.
 pub const SIN_COS_REDUCTION_LIMIT: f64 = 823_549.664_582_643_2;
 /// fdlibm's `__kernel_sin`: `sin r = r + r^3 S(r^2)` within `2^-58` relative on
 /// `|r| <= pi / 4`.
 const SIN: [f64; 6] = [
-    -1.666_666_666_666_663_2e-1,
-    8.333_333_333_322_49e-3,
-    -1.984_126_982_985_795e-4,
-    2.755_731_370_707_007e-6,
-    -2.505_076_025_340_686_3e-8,
-    1.589_690_995_211_55e-10,
+    -0.16666666666666632,
+    0.00833333333332249,
+    -0.0001984126982985795,
+    2.755731370707007e-06,
+    -2.5050760253406863e-08,
+    1.58969099521155e-10,
 ];
 /// fdlibm's `__kernel_cos`: `cos r = 1 - r^2 / 2 + r^4 C(r^2)` within `2^-58` on
 /// `|r| <= pi / 4`.
 const COS: [f64; 6] = [
-    4.166_666_666_666_660_2e-2,
-    -1.388_888_888_887_411e-3,
-    2.480_158_728_947_673e-5,
-    -2.755_731_435_139_066_3e-7,
-    2.087_572_321_298_175e-9,
-    -1.135_964_755_778_819_5e-11,
+    0.0416666666666666,
+    -0.001388888888887411,
+    2.480158728947673e-05,
+    -2.7557314351390663e-07,
+    2.087572321298175e-09,
+    -1.1359647557788195e-11,
 ];
 
 /// `(sin x, cos x)` without libm: Cody and Waite's reduction `r = x - k pi / 2` (`k` the
@@ -53,8 +53,7 @@ const COS: [f64; 6] = [
 /// Other arguments (beyond the limit, NaN, infinities) go to libm's `sin_cos`.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    // NaN fails the comparison too.
-    if !(x.abs() < SIN_COS_REDUCTION_LIMIT) {
+    if x.abs() >= SIN_COS_REDUCTION_LIMIT || x.is_nan() {
         return x.sin_cos();
     }
     if x == 0.0 {
@@ -98,7 +97,7 @@ const INTEGRAL: f64 = 4_503_599_627_370_496.0;
 /// remainder is at least 1/2, branch-free (the encoders' readings, 4 a fast step).
 #[inline]
 pub fn round(x: f64) -> f64 {
-    if !(x.abs() < INTEGRAL) {
+    if x.abs() >= INTEGRAL || x.is_nan() {
         return x; // already an integer, or NaN, or infinite
     }
     let t = ((x as i64) as f64).copysign(x);
@@ -182,7 +181,15 @@ mod tests {
                 check(x + d, &mut worst);
             }
         }
-        for x in [1e-8, 0.785_398_163_397_448_3, 1.0, 3.0, 1e3, 8e5, 823_549.0] {
+        for x in [
+            1e-8,
+            std::f64::consts::FRAC_PI_4,
+            1.0,
+            3.0,
+            1e3,
+            8e5,
+            823_549.0,
+        ] {
             check(x, &mut worst);
         }
         assert!(worst <= 2.0, "{worst} ulp");
