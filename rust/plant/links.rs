@@ -15,6 +15,7 @@
 //! Here `m2`, `lc2` and `I2` are link 2 *combined with the payload* (see [`Payload`]).
 
 use crate::error::{require_non_negative, require_positive, Error, Result};
+use crate::math::sin_cos;
 use nalgebra::{Matrix2, Vector2};
 
 /// Table 1: the rotors' equivalent inertias `J` after gear reduction (kg m^2).
@@ -161,7 +162,7 @@ impl LinkInertia {
     /// The inertia matrix `M(theta)` of eq. (1) / (51); it depends on `theta2` only.
     #[inline]
     pub fn mass_matrix(&self, theta2: f64) -> Matrix2<f64> {
-        self.mass_matrix_cos(theta2.cos())
+        self.mass_matrix_cos(sin_cos(theta2).1)
     }
 
     /// `M(theta)` from `cos(theta2)`.
@@ -287,8 +288,9 @@ impl Friction {
             || self.stiction[1] != 0.0
     }
 
-    /// The friction torque `D(v)` opposing the motion (to be subtracted).
-    #[inline]
+    /// The friction torque `D(v)` opposing the motion (to be subtracted). Always inlined: it
+    /// sits inside every RK4 stage, and as a call it cost 135 instructions (callgrind).
+    #[inline(always)]
     pub fn torque(&self, v: &Vector2<f64>) -> Vector2<f64> {
         let mut d = self.viscous.component_mul(v);
         if self.has_coulomb() {
