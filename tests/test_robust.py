@@ -252,7 +252,7 @@ def test_compositions_apply_each_part():
 # Experiment 4 in the robust variant of before composition (single-name output smoothing,
 # kappa = 2e-3, nu = 0) on the calibrated plant, 3 trials: per-trial RMS (deg). Measured at
 # bf5f26d; re-pin here after a change of the plant's last bits.
-SINGLE_NAME_PINNED = [1.4061095701620074, 1.383645094304213, 1.2989639323338094]
+SINGLE_NAME_PINNED = [1.4061095701620143, 1.383645094304218, 1.298963932333814]
 
 
 def test_a_single_name_keeps_its_bits():
@@ -298,10 +298,10 @@ def test_the_controller_applies_the_modification():
 # once for the in-house sin_cos of the plant and the trajectory (within 2 ulp of libm), which
 # moves the last bits (the first differences at the 14th digit).
 PINNED = {
-    4: ([0.46444169979345923, 0.3561060658785277, 0.3550205421801244, 0.3531116632753015],
+    4: ([0.46444169979343936, 0.35610606587854976, 0.3550205421801264, 0.3531116632753013],
         [0.008631863583421542, 0.016696810451910085, 0.027893993679299508,
          0.03318265303679924]),
-    1: ([0.4633945986405343, 0.35539386054941774, 0.36057492596381496],
+    1: ([0.46339459864057275, 0.35539386054945504, 0.36057492596381024],
         [0.036654071741245, 0.12570947946581257, 0.3025928819910458]),
 }
 
@@ -453,9 +453,9 @@ def test_tune_preset_scores_the_candidates(tmp_path):
 # the calibrated plant, 5 trials: per-trial RMS (deg) and max |w|. Measured at 3cedd4a; re-pin
 # here after a change of the plant's or the network's last bits. The long runs behind the
 # preset are `neuroadaptive longrun` and benches/soak.py, not CI.
-PRESET_PINNED = ([1.296262556859186, 1.0820876277830662, 0.8165072443049874,
-                  0.6257406453803057, 0.462178054191342],
-                 [0.050110426236005624, 0.08949577973454277, 0.12416120684853164,
+PRESET_PINNED = ([1.296262556859192, 1.082087627783068, 0.8165072443049849,
+                  0.6257406453803109, 0.46217805419134145],
+                 [0.05011042623600562, 0.08949577973454277, 0.12416120684853164,
                   0.15133699721024998, 0.172792823124296])
 
 

@@ -154,7 +154,7 @@ def test_the_identification_table_has_every_measurement():
     assert by["f2 with payload (Hz)"]["residual"] == pytest.approx(0.0, abs=1e-9)
     # The calibrated plant's first Fig. 3 value, against the paper's 5.0 deg.
     bs = by["backstepping RMS (deg)"]
-    assert bs["model"] == pytest.approx(1.4651485305664949, rel=1e-12)
+    assert bs["model"] == pytest.approx(1.4651485305664897, rel=1e-12)
     assert bs["residual"] == pytest.approx(bs["model"] / 5.0 - 1.0)
     assert by["PID tuned without payload"]["model"] == "diverges"
     assert by["PID tuned without payload"]["residual"] is None

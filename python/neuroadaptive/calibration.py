@@ -81,8 +81,8 @@ CALIBRATED: dict[str, float] = {"rotor_viscous": CALIBRATED_PLANT["rotor_viscous
 #: Fig. 3's two RMS values (deg, over three trials) on the plant `CALIBRATED` (the fit found
 #: them within 2e-10 before the rational Coulomb curve and the in-house sin_cos moved the last
 #: bits; re-pinned for both); residuals ln(model / paper): backstepping -1.227, tuned PID -0.541.
-CALIBRATED_RMS: dict[str, float] = {"backstepping": 1.4651485305664949,
-                                    "pid_tuned": 4.774802679679414}
+CALIBRATED_RMS: dict[str, float] = {"backstepping": 1.4651485305664897,
+                                    "pid_tuned": 4.774802679679408}
 
 FIG3: dict[str, Any] = dict(_tables.FIG3)
 PLATFORM: dict[str, Any] = dict(_tables.PLATFORM)
