@@ -380,7 +380,7 @@ impl Learner {
         let (zeta, step) = (&args.zeta[..k], &self.step[..k]);
         let (scratch, rest) = self.row.split_at_mut(k);
         let mut n = 0;
-        // Credit assignment scales each cell's rate: the general loop.
+        // The one-pass rows when nothing varies per cell (credit assignment does: the loop).
         if direct && smooth.is_none() && credit.is_none() && K > 0 {
             n = delta_in_place::<K>(
                 w,
@@ -404,8 +404,14 @@ impl Learner {
                 } else {
                     &mut s.f[n * k..][..k]
                 };
+                // Each distinct cell once: its share from its visits so far, then one more.
                 let gamma = match credit {
-                    Some(scale) => gamma * scale / (f64::from(self.visits[cell as usize]) + 1.0),
+                    Some(scale) => {
+                        let v = &mut self.visits[cell as usize];
+                        let share = gamma * scale / (f64::from(*v) + 1.0);
+                        *v = v.saturating_add(1);
+                        share
+                    }
                     None => gamma,
                 };
                 match smooth {
@@ -447,14 +453,6 @@ impl Learner {
             }
             self.previous.copy_from_slice(cells);
             self.has_previous = true;
-        }
-        if credit.is_some() {
-            for (&cell, &p) in cells.iter().zip(active.multiplicity()) {
-                if p > 0 {
-                    let v = &mut self.visits[cell as usize];
-                    *v = v.saturating_add(1);
-                }
-            }
         }
         s.len = n;
     }
