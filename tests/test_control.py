@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import neuroadaptive as na
@@ -143,6 +144,33 @@ def test_runs_are_deterministic_across_threads() -> None:
         assert np.array_equal(r1.rms_deg, r2.rms_deg)
         assert np.array_equal(r1.rms_deg, r3.rms_deg)
         assert np.array_equal(r1.max_weight, r3.max_weight)
+
+
+def test_head_is_the_shorter_run_bit_for_bit() -> None:
+    # Result.head(n) of a long run stands in for run(cfg, n) (the report shares its long runs
+    # with Table 5 this way): every metric, fault counter and trace the same bits.
+    cfg = na.paper.variant(na.paper.experiment(4), "robust").replace(layers=40, **SHORT)
+    long = na.run(cfg, trials=5, traces=[0, 2, 4], trace_every=7)
+    short = na.run(cfg, trials=3, traces=[0, 2, 4], trace_every=7)
+    head = long.head(3)
+    assert head.trials == head.trials_requested == 3 and not head.diverged
+    for k in na.experiment.METRICS:
+        assert np.array_equal(getattr(head, k), getattr(short, k)), k
+    assert head.faults.keys() == short.faults.keys()
+    assert all(np.array_equal(head.faults[k], short.faults[k]) for k in short.faults)
+    assert head.traces is not None and short.traces is not None
+    assert head.traces.keys() == short.traces.keys()
+    assert all(np.array_equal(head.traces[k], short.traces[k]) for k in short.traces)
+    assert set(np.unique(head.traces["trial"])) == {0, 2}
+    assert head.summary() == short.summary()
+    # A divergence is the head's only if it came within its trials.
+    late = dataclasses.replace(long, diverged=True, diverged_at=(9.0, 4), divergence_reason="x")
+    assert not late.head(4).diverged and late.head(4).diverged_at is None
+    assert late.head(5).diverged and late.head(5).diverged_at == (9.0, 4)
+    with pytest.raises(ValueError, match="asked for 5 trials"):
+        long.head(6)
+    with pytest.raises(ValueError, match="trials"):
+        long.head(0)
 
 
 def test_result_round_trip(tmp_path) -> None:

@@ -560,6 +560,28 @@ class Result:
         """Drift at a glance (`drift_summary` of the RMS and max |w| per trial)."""
         return drift_summary(self.rms_deg, self.max_weight)
 
+    def head(self, trials: int) -> Result:
+        """This run as if it had been asked for its first `trials` trials only: the same bits
+        as `run(config, trials)` (a trial depends only on the trials before it), the metrics
+        and traces of those trials, and a divergence only if it came within them. Lets one
+        long run stand in for a shorter run of the same configuration."""
+        if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
+            raise ValueError(f"trials: must be an int >= 1, got {trials!r}")
+        if trials > self.trials_requested:
+            raise ValueError(f"trials: this run was asked for {self.trials_requested} trials, "
+                             f"not {trials}")
+        within = self.diverged_at is not None and self.diverged_at[1] < trials
+        traces = None
+        if self.traces is not None:
+            keep = self.traces["trial"] < trials
+            traces = {k: v[keep] for k, v in self.traces.items()} if keep.any() else None
+        return dataclasses.replace(
+            self, **{k: getattr(self, k)[:trials] for k in METRICS},
+            faults={k: v[:trials] for k, v in self.faults.items()}, traces=traces,
+            trials_requested=trials, diverged=self.diverged and within,
+            diverged_at=self.diverged_at if within else None,
+            divergence_reason=self.divergence_reason if within else "")
+
     def plot(self, *, traces: bool = True) -> Figure:
         """RMS error and max |w| per trial, plus the traces when present (the angles against
         the desired ones, the torques); returns the matplotlib figure."""

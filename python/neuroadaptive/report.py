@@ -220,19 +220,27 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
     # The longest runs first (the long-run summary), so no core idles at the end.
     log(f"long-run summary: experiment 4 in {len(paper.VARIANTS)} variants, {long_trials} trials")
     long_cfgs = [paper.variant(paper.experiment(4, plant=default), v) for v in paper.VARIANTS]
-    lasting_f = driver.submit(run_many, long_cfgs, trials=long_trials, executor=pool)
+    # A Table 5 run of a long run's configuration is that run's first trials (Result.head: the
+    # same bits), so it is not run twice.
+    shared = {i: long_cfgs.index(r.config) for i, r in enumerate(runs)
+              if long_trials >= trials and r.config in long_cfgs}
+    lasting_f = driver.submit(run_many, long_cfgs, trials=long_trials, executor=pool,
+                              traces=_trace_trials(trials) if shared else False, trace_every=20)
     tradeoff = driver.submit(sweep, tradeoff_base, TRADEOFF_GRID, trials=trials, executor=pool)
+    own = [r for i, r in enumerate(runs) if i not in shared]
     log(f"Table 5, 25 Hz and the readings: {len(runs)} network runs of {trials} trials on "
-        f"{len(plants)} plant(s)")
-    results = run_many([r.config for r in runs], trials=trials, progress=progress,
+        f"{len(plants)} plant(s), {len(shared)} of them the long runs' first trials")
+    results = run_many([r.config for r in own], trials=trials, progress=progress,
                        traces=_trace_trials(trials), trace_every=20, executor=pool)
-    for r, res in zip(runs, results, strict=True):
+    for r, res in zip(own, results, strict=True):
         r.result = res
 
     log(f"trade-off sweep: {len(TRADEOFF_GRID['frequency_hz']) * len(TRADEOFF_GRID['layers'])}"
         f" runs of {trials} trials (frequency x layers, experiment 4, learning variant)")
     table = tradeoff.result()
     lasting = lasting_f.result()
+    for i, j in shared.items():
+        runs[i].result = lasting[j].head(trials)
     pool.shutdown(), driver.shutdown()
 
     log("sensor faults: the robust variant under 0, 0.1 and 1 % encoder glitches")
