@@ -97,7 +97,8 @@ pub struct Learner {
     has_previous: bool,
     /// Scratch: `y_k - y_{k-1}` with the current weights.
     change: Vec<f64>,
-    /// Scratch: one row of `f` (the delta rule), then the output smoothing's two increments.
+    /// Scratch: one row of `f` (the delta rule), then the output smoothing's two increments,
+    /// then the projection's bounds.
     row: Vec<f64>,
     /// Credit assignment: how often each cell has been updated (empty without it).
     visits: Vec<u32>,
@@ -286,16 +287,17 @@ impl Learner {
             }
         }
         if let Some(bound) = self.robust.bound() {
-            // Projection onto |w| <= w_max of every weight this step moved.
+            // Projection onto |w| <= w_max of every weight this step moved; a weight that does
+            // not learn has infinite bounds (it keeps its value), so the rows need no branch.
+            let (lo, hi) = self.row[..2 * k].split_at_mut(k);
+            for ((l, h), &on) in lo.iter_mut().zip(hi.iter_mut()).zip(learn) {
+                let b = if on { bound } else { f64::INFINITY };
+                (*l, *h) = (-b, b);
+            }
             for back in 0..coefficients.len() {
                 let s = &self.ring[(self.head + n_ring - back) % n_ring];
                 for &cell in &s.cells[..s.len] {
-                    let row = &mut w[cell as usize * k..][..k];
-                    for (wj, &on) in row.iter_mut().zip(learn) {
-                        if on {
-                            *wj = wj.clamp(-bound, bound);
-                        }
-                    }
+                    project::<K>(&mut w[cell as usize * k..][..k], lo, hi);
                 }
             }
         }
@@ -563,6 +565,35 @@ fn add_difference<const K: usize>(change: &mut [f64], a: &[f64], b: &[f64]) {
     }
     for ((d, &x), &y) in change.iter_mut().zip(a).zip(b) {
         *d += x - y;
+    }
+}
+
+/// `row` clamped to `[lo, hi]` elementwise, as `f64::clamp` does it (a NaN stays NaN).
+#[inline(always)]
+fn project<const K: usize>(row: &mut [f64], lo: &[f64], hi: &[f64]) {
+    #[inline(always)]
+    fn one(x: f64, lo: f64, hi: f64) -> f64 {
+        let x = if x < lo { lo } else { x };
+        if x > hi {
+            hi
+        } else {
+            x
+        }
+    }
+    if K > 0 {
+        if let (Some(r), Some(l), Some(h)) = (
+            row.first_chunk_mut::<K>(),
+            lo.first_chunk::<K>(),
+            hi.first_chunk::<K>(),
+        ) {
+            for j in 0..K {
+                r[j] = one(r[j], l[j], h[j]);
+            }
+        }
+        return;
+    }
+    for ((r, &l), &h) in row.iter_mut().zip(lo).zip(hi) {
+        *r = one(*r, l, h);
     }
 }
 
