@@ -66,20 +66,16 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x == 0.0 {
         return (x, 1.0); // keeps the sign of -0 (the polynomial below would not)
     }
-    let k = (x * INV_PIO2 + ROUND) - ROUND;
+    let y = x * INV_PIO2;
+    if y.abs() < 0.5 {
+        // k = 0, so r = x exactly and the quadrant is the first (the same bits as the
+        // reduction would give): the plant's link angle, |theta2| < pi / 4 in every trial.
+        return reduced_sin_cos(x);
+    }
+    let k = (y + ROUND) - ROUND;
     // x - k PIO2_1 is exact (an exact product, then Sterbenz); two rounded subtractions.
     let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
-    let z = r * r;
-    let z2 = z * z;
-    let z4 = z2 * z2;
-    let (s, c) = (&SIN, &COS);
-    let ps = ((s[0] + s[1] * z) + (s[2] + s[3] * z) * z2)
-        + ((s[4] + s[5] * z) + (s[6] + s[7] * z) * z2) * z4;
-    let sin_r = r + r * z * ps;
-    let pc = ((c[0] + c[1] * z) + (c[2] + c[3] * z) * z2) + ((c[4] + c[5] * z) + c[6] * z2) * z4;
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    let cos_r = w + (((1.0 - w) - hz) + z * z * pc);
+    let (sin_r, cos_r) = reduced_sin_cos(r);
     // Quadrant q = k mod 4 (two's complement: -1 is 3): sin x = (s, c, -s, -c)[q],
     // cos x = (c, -s, -c, s)[q].
     let q = k as i64 as u64;
@@ -94,6 +90,22 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         f64::from_bits(a.to_bits() ^ sin_sign),
         f64::from_bits(b.to_bits() ^ cos_sign),
     )
+}
+
+/// `(sin r, cos r)` on `|r| <= pi / 4` by the Taylor polynomials of [`sin_cos`].
+#[inline(always)]
+fn reduced_sin_cos(r: f64) -> (f64, f64) {
+    let z = r * r;
+    let z2 = z * z;
+    let z4 = z2 * z2;
+    let (s, c) = (&SIN, &COS);
+    let ps = ((s[0] + s[1] * z) + (s[2] + s[3] * z) * z2)
+        + ((s[4] + s[5] * z) + (s[6] + s[7] * z) * z2) * z4;
+    let sin_r = r + r * z * ps;
+    let pc = ((c[0] + c[1] * z) + (c[2] + c[3] * z) * z2) + ((c[4] + c[5] * z) + c[6] * z2) * z4;
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    (sin_r, w + (((1.0 - w) - hz) + z * z * pc))
 }
 
 /// `2^52`: every double at least this large in magnitude is an integer.

@@ -299,9 +299,11 @@ impl Friction {
             for i in 0..2 {
                 let mut level = self.coulomb[i];
                 let r = v[i] / self.stribeck_velocity;
-                // exp(-r^2) is 0 beyond r^2 = 746 (below the smallest subnormal): skip it.
-                if self.stiction[i] != 0.0 && r * r < 746.0 {
-                    level += (self.stiction[i] - self.coulomb[i]) * (-r * r).exp();
+                // exp(-r^2) is 0 beyond r^2 = 746 (below the smallest subnormal), and a static
+                // level equal to the Coulomb level adds 0 exactly: skip it (the same bits).
+                let peak = self.stiction[i] - self.coulomb[i];
+                if self.stiction[i] != 0.0 && peak != 0.0 && r * r < 746.0 {
+                    level += peak * (-r * r).exp();
                 }
                 d[i] += level * t[i];
             }
