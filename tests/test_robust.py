@@ -51,7 +51,7 @@ ZETA = np.array([0.5, -1.25])
 def test_every_modification_is_exported():
     assert na.ROBUST_MODIFICATIONS == ("sigma", "e_mod", "deadzone", "projection", "smoothing",
                                        "output_smoothing", "normalized", "error_normalized",
-                                       "credit")
+                                       "credit", "anti_windup")
     assert tuple(na.ROBUST_MODIFICATIONS) == tuple(na._core.ROBUST_MODIFICATIONS)
 
 
@@ -279,6 +279,57 @@ def test_bad_values_name_the_field():
             na.ExperimentConfig(**kwargs)
     with pytest.raises(ValueError, match="^w_max:"):
         na.Learner("simpson", c, robust="projection", w_max=0.0)
+
+
+def test_anti_windup_suspends_the_outputs_that_would_deepen_a_saturation():
+    # zeta = [0.5, -1.25], both torques at +u_max: output 0's update lowers its torque (it
+    # unwinds, s zeta > 0) and runs as sigma; output 1's would raise it (s zeta < 0): suspended.
+    want = sigma_step(small(), X, ZETA, 0.2, 0.3)
+    before = small().weights
+    for update in ("delta", "rectangle"):
+        c = small()
+        if update == "delta":
+            c.delta_update(X, ZETA, 0.2, 0.3, robust="anti_windup", saturation=[1.0, 1.0])
+        else:
+            learner = na.Learner("rectangle", c, robust="anti_windup")
+            learner.update(X, ZETA, 0.2 / 0.02, 0.3, 0.02, saturation=np.array([1.0, 1.0]))
+        np.testing.assert_allclose(c.weights[:, 0], want[:, 0], rtol=0, atol=1e-15)
+        assert np.array_equal(c.weights[:, 1], before[:, 1])
+    # Inside the limits (or no signs given) it is the plain law.
+    for saturation in (None, [0.0, 0.0]):
+        c = small()
+        c.delta_update(X, ZETA, 0.2, 0.3, robust="anti_windup", saturation=saturation)
+        np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    # Both would deepen theirs: nothing moves.
+    c = small()
+    c.delta_update(X, ZETA, 0.2, 0.3, robust="anti_windup", saturation=[-1.0, 1.0])
+    assert np.array_equal(c.weights, before)
+    # Signs without anti-windup are checked and unused.
+    c = small()
+    c.delta_update(X, ZETA, 0.2, 0.3, saturation=[1.0, -1.0])
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    for bad in ([1.0], [2.0, 0.0], [math.nan, 0.0], "up"):
+        with pytest.raises(ValueError, match="^saturation:"):
+            small().delta_update(X, ZETA, 0.2, 0.3, robust="anti_windup", saturation=bad)
+        with pytest.raises(ValueError, match="^saturation:"):
+            small().delta_update(X, ZETA, 0.2, 0.3, saturation=bad)
+        with pytest.raises(ValueError, match="^saturation:"):
+            na.Learner("delta", small(), robust="anti_windup").update(
+                X, ZETA, 0.2, 0.3, 1.0, saturation=bad)
+
+
+def test_anti_windup_in_the_controller_acts_only_while_a_torque_saturates():
+    cfg = paper.variant(paper.experiment(4, plant="calibrated"), "robust")
+    aw = cfg.replace(robust=(*cfg.robust_names, "anti_windup"))
+    assert aw.robust == ("projection", "output_smoothing", "error_normalized", "anti_windup")
+    # The calibrated plant's torque never reaches +-1 N m here: the preset's bits.
+    rms = na.run(aw, trials=3).rms_deg.tolist()
+    assert rms == PRESET_PINNED[0][:3]
+    # A 0.2 N m limit saturates in the first trial: the suspended updates change the run.
+    low = na.run(cfg.replace(u_max=0.2), trials=2)
+    low_aw = na.run(aw.replace(u_max=0.2), trials=2)
+    assert low.saturation[0] > 0.01
+    assert not np.array_equal(low.max_weight, low_aw.max_weight)
 
 
 def test_the_controller_applies_the_modification():

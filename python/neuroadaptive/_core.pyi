@@ -78,6 +78,7 @@ class Cmac:
         w_max: float = 0.0,
         smoothing: float = 0.0,
         epsilon: float = 0.0,
+        saturation: npt.ArrayLike | None = None,
     ) -> None: ...
     @property
     def weights(self) -> npt.NDArray[np.float64]: ...
@@ -142,6 +143,8 @@ class Learner:
         nu: float,
         h: float,
         learn: npt.ArrayLike | None = None,
+        *,
+        saturation: npt.ArrayLike | None = None,
     ) -> None: ...
     def reset(self) -> None: ...
     @property

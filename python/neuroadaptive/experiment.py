@@ -148,8 +148,9 @@ class ExperimentConfig:
     # "projection" |w| <= w_max; "smoothing" neighbouring weights pulled together (gain);
     # "output_smoothing" the output's change between consecutive samples penalised (gain);
     # "normalized" rate gamma / (epsilon + ||phi||^2); "error_normalized" rate
-    # gamma / (epsilon + ||zeta||); "credit" each cell's share by its visits. A tuple of
-    # names composes them (`robust_names`); one name is kept as a str
+    # gamma / (epsilon + ||zeta||); "credit" each cell's share by its visits; "anti_windup"
+    # no update of an output while its joint's torque saturates and the update would deepen
+    # the saturation. A tuple of names composes them (`robust_names`); one name is kept as a str
     robust: str | tuple[str, ...] = "sigma"
     deadzone: float = 0.0
     w_max: float = 0.0

@@ -17,7 +17,7 @@ use crate::control::backstepping::{
 use crate::control::faults::{Fault, FaultCounts, FaultPolicy, OnFault};
 use crate::control::pid::{IntegralRule, Pid, PidGains};
 use crate::error::{require_all_finite, require_finite, require_positive, Error, Result};
-use crate::learn::{Learner, Robust, UpdateRule};
+use crate::learn::{Learner, Modification, Robust, UpdateRule};
 use crate::sensors::{TorqueLimit, VelocityFilter};
 use crate::trajectory::{Desired, Sinusoid};
 use nalgebra::{Vector2, Vector6};
@@ -228,6 +228,8 @@ struct Network {
     active: ActiveCells,
     input: Vec<f64>,
     output: Vec<f64>,
+    /// Anti-windup's scratch: the sign of each output's torque's saturation.
+    saturation: Vec<f64>,
     h: f64,
 }
 
@@ -560,7 +562,13 @@ impl MultirateController {
         info.collisions = 0;
         if let Some(net) = self.network.as_mut() {
             if self.steps.is_multiple_of(net.cfg.period_steps as u64) {
-                info.collisions = net.sample(&self.feedback, &meas, &desired, &mut self.held)?;
+                info.collisions = net.sample(
+                    &self.feedback,
+                    &meas,
+                    &desired,
+                    &mut self.held,
+                    self.limit.u_max(),
+                )?;
                 info.network_sample = true;
             }
         }
@@ -661,13 +669,16 @@ impl Network {
             active,
             input: vec![0.0; cfg.arm.network_inputs()],
             output: vec![0.0; outputs],
+            saturation: vec![0.0; outputs],
             h: n.period_steps as f64 * cfg.fast_dt,
             cmac,
         })
     }
 
     /// Network sample k: index once, hold `mu_k = -phi_k w_k` (eq. 30), then update the
-    /// weights with `zeta_k` computed under the new `mu_k` (eq. 36 or eq. 12 over h).
+    /// weights with `zeta_k` computed under the new `mu_k` (eq. 36 or eq. 12 over h); with
+    /// anti-windup, the torque before saturation at this sample against `u_max` says which
+    /// outputs' updates would deepen a saturation ([`Modification::AntiWindup`]).
     /// Returns the number of colliding layers.
     fn sample(
         &mut self,
@@ -675,6 +686,7 @@ impl Network {
         m: &FlexMeasurement,
         d: &Desired,
         held: &mut NetworkTerms,
+        u_max: f64,
     ) -> Result<usize> {
         fill_inputs(m, d, &mut self.input);
         self.cmac.index(&self.input, &mut self.active)?;
@@ -686,11 +698,29 @@ impl Network {
                 ..NetworkTerms::zero()
             },
         };
-        let Some((_, zeta)) = law.backstepping(m, d, held) else {
+        let Some((u_raw, zeta)) = law.backstepping(m, d, held) else {
             return Ok(0);
         };
         let zeta = &zeta.as_slice()[..self.output.len()];
-        self.learner.update(
+        let saturation = if self.cfg.robust.has(Modification::AntiWindup) {
+            // The sign of each output's torque's saturation at this sample, from the torque
+            // before saturation under the new mu_k: output j drives joint j % 2 (the outputs
+            // are [mu_1k(2), mu_2k(2), u_k(2)], or u_k(2) for the rigid arm).
+            for (j, s) in self.saturation.iter_mut().enumerate() {
+                let u = u_raw[j % 2];
+                *s = if u > u_max {
+                    1.0
+                } else if u < -u_max {
+                    -1.0
+                } else {
+                    0.0
+                };
+            }
+            Some(&self.saturation[..])
+        } else {
+            None
+        };
+        self.learner.update_saturated(
             &mut self.cmac,
             &self.active,
             zeta,
@@ -698,6 +728,7 @@ impl Network {
             self.cfg.nu,
             self.h,
             &self.cfg.learn,
+            saturation,
         )?;
         Ok(self.active.collisions())
     }

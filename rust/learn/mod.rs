@@ -101,6 +101,8 @@ pub struct Learner {
     row: Vec<f64>,
     /// Credit assignment: how often each cell has been updated (empty without it).
     visits: Vec<u32>,
+    /// Anti-windup's scratch: which outputs learn at this sample.
+    gate: Vec<bool>,
 }
 
 impl Learner {
@@ -141,6 +143,7 @@ impl Learner {
             change: vec![0.0; k],
             row: vec![0.0; 3 * k],
             visits: vec![0; if robust.credit() { cmac.memory() } else { 0 }],
+            gate: vec![false; k],
         })
     }
 
@@ -186,6 +189,30 @@ impl Learner {
         h: f64,
         learn: &[bool],
     ) -> Result<()> {
+        self.update_saturated(cmac, active, zeta, gamma, nu, h, learn, None)
+    }
+
+    /// [`Self::update`] with the sign of the saturation of the torque each output drives,
+    /// `saturation[j]` in `{-1, 0, +1}` (`+1`: at `+u_max`; `None`: nothing saturated). With
+    /// [`Modification::AntiWindup`] output `j` does not learn at this sample when
+    /// [`Robust::suspends`] (the update would deepen the saturation); without it `saturation`
+    /// is checked and unused. Errors: those of [`Self::update`], and `saturation`'s length or
+    /// values. No allocation.
+    #[allow(clippy::too_many_arguments)]
+    pub fn update_saturated(
+        &mut self,
+        cmac: &mut Cmac,
+        active: &ActiveCells,
+        zeta: &[f64],
+        gamma: f64,
+        nu: f64,
+        h: f64,
+        learn: &[bool],
+        saturation: Option<&[f64]>,
+    ) -> Result<()> {
+        if let Some(s) = saturation {
+            check_saturation(s, self.outputs)?;
+        }
         if cmac.layers() != self.layers
             || cmac.outputs() != self.outputs
             || cmac.memory() != self.memory
@@ -205,6 +232,18 @@ impl Learner {
         }
         cmac.check_update(active, zeta, gamma, nu, learn)?;
         let norm = zeta.iter().map(|z| z * z).sum::<f64>().sqrt();
+        // Anti-windup: the outputs that learn at this sample (the scratch is taken out of
+        // the learner for the update and put back, so no allocation).
+        let mut gate = std::mem::take(&mut self.gate);
+        let learn = match saturation {
+            Some(s) if self.robust.has(Modification::AntiWindup) => {
+                for (((g, &on), &sj), &zj) in gate.iter_mut().zip(learn).zip(s).zip(zeta) {
+                    *g = on && !self.robust.suspends(sj, zj);
+                }
+                &gate[..]
+            }
+            _ => learn,
+        };
         let args = Args {
             zeta,
             gamma,
@@ -213,14 +252,20 @@ impl Learner {
             h,
             learn,
         };
+        self.modified_dispatch(cmac, active, &args);
+        self.gate = gate;
+        Ok(())
+    }
+
+    /// [`Self::modified_avx2`] where the processor has AVX2, else [`Self::modified_any`].
+    fn modified_dispatch(&mut self, cmac: &mut Cmac, active: &ActiveCells, args: &Args<'_>) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor supports AVX2 (checked on the line above).
-            unsafe { self.modified_avx2(cmac, active, &args) };
-            return Ok(());
+            unsafe { self.modified_avx2(cmac, active, args) };
+            return;
         }
-        self.modified_any(cmac, active, &args);
-        Ok(())
+        self.modified_any(cmac, active, args);
     }
 
     /// [`Self::modified_any`] compiled for AVX2 (no FMA: the same bits as the portable code).
@@ -456,6 +501,29 @@ impl Learner {
         }
         s.len = n;
     }
+}
+
+/// Checks the saturation signs of [`Learner::update_saturated`]: one per output, each -1, 0
+/// or +1.
+fn check_saturation(saturation: &[f64], outputs: usize) -> Result<()> {
+    if saturation.len() != outputs {
+        return Err(Error::invalid(
+            "saturation",
+            format!(
+                "must have {outputs} entries (one per network output), got {}",
+                saturation.len()
+            ),
+        ));
+    }
+    if let Some(v) = saturation.iter().find(|v| ![-1.0, 0.0, 1.0].contains(*v)) {
+        return Err(Error::invalid(
+            "saturation",
+            format!(
+                "each entry must be -1, 0 or +1 (the sign of the torque's saturation), got {v}"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The delta rule's rows without a weight smoother, each row read and moved in one pass:

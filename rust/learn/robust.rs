@@ -75,11 +75,36 @@ pub enum Modification {
     /// what a well-trained cell holds is disturbed less. The counts are learner state (kept in
     /// checkpoints).
     Credit,
+    /// Anti-windup by conditional learning (the conditional integration of a PI controller
+    /// with a saturating actuator: Astrom and Hagglund, *Advanced PID Control*, 2006,
+    /// section 3.5; for adaptive laws, Karason and Annaswamy, "Adaptive control in the
+    /// presence of input constraints", IEEE Trans. AC 39(11), 1994): output `j`'s update is
+    /// suspended at sample `k` while the torque it drives is saturated and the update would
+    /// drive that torque further into the saturation. No parameter.
+    ///
+    /// Why: the Lyapunov difference of eqs. (32)-(35) that gives eq. (36) assumes the network's
+    /// term reaches the plant, `z_{k+1} = a_k z_k + b_k u_k + ...` (eqs. 23-26). Past `+-u_max`
+    /// it does not: the applied torque stays at the limit whatever `u_k`, so the error cannot
+    /// respond to the weights, and the error term `gamma phi zeta` of eq. (36) / (12)
+    /// integrates toward the weight bound in the direction that deepens the saturation (the
+    /// windup of an integrator behind a saturating actuator). Which direction that is: the
+    /// network holds `mu_k = -phi_k w` (eq. 30), the error term moves output `j` by
+    /// `gamma_k ||phi_k||^2 zeta_j`, and the commanded torque rises with every network term
+    /// (`du/du_k = I`, `du/dmu_2k = G_3`, `du/dmu_1k = I + G_3 G_2`, eqs. 56-58 / 74-76; `du/du_k
+    /// = I` for the rigid arm, eq. 20), so the update lowers the torque by a positive multiple
+    /// of `zeta_j`. With `s_j` the sign of the saturation of output `j`'s torque (`+1` at
+    /// `+u_max`, `-1` at `-u_max`, `0` inside), output `j` is suspended when `s_j zeta_j < 0`;
+    /// the update that unwinds the saturation (`s_j zeta_j > 0`) runs, as does every update
+    /// while the torque is inside its limits, so the law and every bound of the others hold
+    /// wherever the plant sees the network's output. The signs come from the caller
+    /// ([`super::Learner::update_saturated`]; the multirate controller gives the torque
+    /// before saturation at each network sample).
+    AntiWindup,
 }
 
 impl Modification {
     /// Every modification, in order.
-    pub const ALL: [Modification; 9] = [
+    pub const ALL: [Modification; 10] = [
         Modification::Sigma,
         Modification::EMod,
         Modification::Deadzone,
@@ -89,10 +114,11 @@ impl Modification {
         Modification::Normalized,
         Modification::ErrorNormalized,
         Modification::Credit,
+        Modification::AntiWindup,
     ];
 
     /// The name: `sigma`, `e_mod`, `deadzone`, `projection`, `smoothing`, `output_smoothing`,
-    /// `normalized`, `error_normalized`, `credit`.
+    /// `normalized`, `error_normalized`, `credit`, `anti_windup`.
     pub fn name(self) -> &'static str {
         match self {
             Modification::Sigma => "sigma",
@@ -104,13 +130,17 @@ impl Modification {
             Modification::Normalized => "normalized",
             Modification::ErrorNormalized => "error_normalized",
             Modification::Credit => "credit",
+            Modification::AntiWindup => "anti_windup",
         }
     }
 
     /// The parameter the modification needs (`> 0`), besides the leakage `nu`.
     pub fn parameter(self) -> Option<&'static str> {
         match self {
-            Modification::Sigma | Modification::EMod | Modification::Credit => None,
+            Modification::Sigma
+            | Modification::EMod
+            | Modification::Credit
+            | Modification::AntiWindup => None,
             Modification::Deadzone => Some("deadzone"),
             Modification::Projection => Some("w_max"),
             Modification::Smoothing | Modification::OutputSmoothing => Some("smoothing"),
@@ -130,6 +160,7 @@ impl Modification {
                 ("nlms", "normalized"),
                 ("normalised", "normalized"),
                 ("error_normalised", "error_normalized"),
+                ("antiwindup", "anti_windup"),
             ],
         )
     }
@@ -385,6 +416,14 @@ impl Robust {
     /// Whether each cell's share is credit-assigned ([`Modification::Credit`]).
     pub fn credit(&self) -> bool {
         self.has(Modification::Credit)
+    }
+
+    /// Whether output `j`'s update is suspended ([`Modification::AntiWindup`]) when its
+    /// torque's saturation has sign `saturation` (`+1`, `-1`, `0` inside the limits) and its
+    /// error is `zeta`: the update would drive the torque further into the saturation,
+    /// `saturation zeta < 0`.
+    pub fn suspends(&self, saturation: f64, zeta: f64) -> bool {
+        self.has(Modification::AntiWindup) && saturation * zeta < 0.0
     }
 }
 

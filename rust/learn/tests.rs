@@ -318,3 +318,76 @@ fn sigma_robust_is_the_plain_learner_bit_for_bit() {
         assert_eq!(c.weights(), d.weights());
     }
 }
+
+#[test]
+fn anti_windup_suspends_only_the_outputs_that_would_deepen_a_saturation() {
+    let names = "output_smoothing+projection+error_normalized";
+    let plain = Robust::from_names(names, 0.0, 0.5, 2.0, 0.1).unwrap();
+    let aw = Robust::from_names(&format!("{names}+anti_windup"), 0.0, 0.5, 2.0, 0.1).unwrap();
+    assert!(aw.has(Modification::AntiWindup) && !plain.has(Modification::AntiWindup));
+    assert!(aw.suspends(1.0, -0.1) && aw.suspends(-1.0, 0.1));
+    assert!(!aw.suspends(1.0, 0.1) && !aw.suspends(0.0, -0.1) && !plain.suspends(1.0, -0.1));
+    for rule in UpdateRule::ALL {
+        // Three learners on three copies: without anti-windup, with it and no saturation
+        // given, with it and a saturation on every output.
+        let (mut c0, mut c1, mut c2) = (small(), small(), small());
+        for c in [&mut c0, &mut c1, &mut c2] {
+            seeded_weights(c);
+        }
+        let mut a = c0.active_cells();
+        let mut l0 = Learner::with_robust(rule, plain, &c0).unwrap();
+        let mut l1 = Learner::with_robust(rule, aw, &c1).unwrap();
+        let mut l2 = Learner::with_robust(rule, aw, &c2).unwrap();
+        // zeta = [+, -, +]; saturation [+1, +1, -1]: output 0 unwinds (s z > 0), outputs 1
+        // and 2 would deepen their saturation (s z < 0).
+        let sat = [1.0, 1.0, -1.0];
+        let before = c2.weights().to_vec();
+        for t in 0..8 {
+            let x = [0.5 + 0.3 * (0.7 * t as f64).sin(), 0.4];
+            c0.index(&x, &mut a).unwrap();
+            let z = [0.3 + 0.1 * (t as f64).sin(), -0.5, 0.2];
+            l0.update(&mut c0, &a, &z, 0.2, 0.0, 0.02, &[true; 3])
+                .unwrap();
+            l1.update_saturated(&mut c1, &a, &z, 0.2, 0.0, 0.02, &[true; 3], None)
+                .unwrap();
+            l2.update_saturated(&mut c2, &a, &z, 0.2, 0.0, 0.02, &[true; 3], Some(&sat))
+                .unwrap();
+        }
+        // No saturation: the same bits as the composition without anti-windup.
+        assert_eq!(c0.weights(), c1.weights(), "{rule:?}");
+        let k = 3;
+        let (w0, w2) = (c0.weights(), c2.weights());
+        let mut moved = 0;
+        for i in 0..w2.len() {
+            if i % k == 0 {
+                // Unwinding: the update runs as without anti-windup.
+                assert_eq!(w2[i], w0[i], "{rule:?} weight {i}");
+                moved += usize::from(w2[i] != before[i]);
+            } else {
+                // Deepening: suspended, the weights stay.
+                assert_eq!(w2[i], before[i], "{rule:?} weight {i}");
+            }
+        }
+        assert!(moved > 10, "{rule:?}: {moved}");
+    }
+}
+
+#[test]
+fn saturation_signs_are_checked_with_the_field_named() {
+    let mut c = small();
+    let a = {
+        let mut a = c.active_cells();
+        c.index(&[0.5, 0.5], &mut a).unwrap();
+        a
+    };
+    let aw = Robust::from_names("anti_windup", 0.0, 0.0, 0.0, 0.0).unwrap();
+    for robust in [aw, Robust::SIGMA] {
+        let mut l = Learner::with_robust(UpdateRule::Delta, robust, &c).unwrap();
+        for bad in [&[1.0, 0.0][..], &[0.5, 0.0, 0.0], &[f64::NAN, 0.0, 0.0]] {
+            match l.update_saturated(&mut c, &a, &[0.1; 3], 0.2, 0.0, 1.0, &[true; 3], Some(bad)) {
+                Err(Error::InvalidArgument { name, .. }) => assert_eq!(name, "saturation"),
+                other => panic!("{bad:?}: {other:?}"),
+            }
+        }
+    }
+}

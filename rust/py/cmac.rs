@@ -333,8 +333,11 @@ impl PyCmac {
     /// gain ``smoothing``), ``"normalized"`` (rate ``gamma / (epsilon + ||phi||^2)``),
     /// ``"error_normalized"`` (rate ``gamma / (epsilon + ||zeta||)``) or ``"credit"`` (each
     /// cell's share by how often it was updated); ``||zeta||`` is the Euclidean norm of all
-    /// of zeta.
-    #[pyo3(signature = (x, zeta, gamma, nu, learn = None, *, robust = None, deadzone = 0.0, w_max = 0.0, smoothing = 0.0, epsilon = 0.0))]
+    /// of zeta. ``"anti_windup"`` suspends output ``j``'s update while the torque it drives
+    /// is saturated and the update would deepen the saturation: ``saturation`` gives, per
+    /// output, the sign of that saturation (+1 at +u_max, -1 at -u_max, 0 inside; None:
+    /// nothing saturated), and output ``j`` is suspended when ``saturation[j] * zeta[j] < 0``.
+    #[pyo3(signature = (x, zeta, gamma, nu, learn = None, *, robust = None, deadzone = 0.0, w_max = 0.0, smoothing = 0.0, epsilon = 0.0, saturation = None))]
     #[allow(clippy::too_many_arguments)]
     fn delta_update(
         &mut self,
@@ -348,8 +351,10 @@ impl PyCmac {
         w_max: f64,
         smoothing: f64,
         epsilon: f64,
+        saturation: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let robust = robust_arg(robust, deadzone, w_max, smoothing, epsilon)?;
+        let saturation = saturation.map(|s| float_vec(s, "saturation")).transpose()?;
         let mask;
         let learn: &[bool] = match learn {
             None => &self.all_outputs,
@@ -374,7 +379,7 @@ impl PyCmac {
         };
         let (inner, robust_delta) = (&mut self.inner, &mut self.robust_delta);
         with_floats(zeta, "zeta", |zeta| {
-            if robust.is_sigma() {
+            if robust.is_sigma() && saturation.is_none() {
                 inner.delta_update(active, zeta, gamma, nu, learn)?;
                 return Ok(());
             }
@@ -382,7 +387,8 @@ impl PyCmac {
                 *robust_delta = Some(Learner::with_robust(UpdateRule::Delta, robust, inner)?);
             }
             if let Some(l) = robust_delta.as_mut() {
-                l.update(inner, active, zeta, gamma, nu, 1.0, learn)?;
+                let s = saturation.as_deref();
+                l.update_saturated(inner, active, zeta, gamma, nu, 1.0, learn, s)?;
             }
             Ok(())
         })
@@ -604,8 +610,9 @@ impl PyLearner {
 
     /// One update at the cells active for ``x`` with error ``zeta``, rates ``gamma``, ``nu``
     /// and network period ``h`` (> 0; unused by the delta rule), for the outputs with
-    /// ``learn[j]`` true (default all).
-    #[pyo3(signature = (x, zeta, gamma, nu, h, learn = None))]
+    /// ``learn[j]`` true (default all); ``saturation`` as in ``Cmac.delta_update`` (the sign
+    /// of each output's torque's saturation, for ``"anti_windup"``; None: nothing saturated).
+    #[pyo3(signature = (x, zeta, gamma, nu, h, learn = None, *, saturation = None))]
     #[allow(clippy::too_many_arguments)]
     fn update(
         &mut self,
@@ -616,9 +623,11 @@ impl PyLearner {
         nu: f64,
         h: f64,
         learn: Option<&Bound<'_, PyAny>>,
+        saturation: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let mut c = self.cmac.bind(py).try_borrow_mut()?;
         let zeta = float_vec(zeta, "zeta")?;
+        let saturation = saturation.map(|s| float_vec(s, "saturation")).transpose()?;
         let learn = learn_mask(learn, c.inner.outputs())?;
         let x = float_array(x, "x", 1)?;
         let x = x.readonly();
@@ -626,8 +635,9 @@ impl PyLearner {
             .as_slice()
             .map_err(|e| PyValueError::new_err(format!("x: {e}")))?;
         c.inner.index(xs, &mut self.active)?;
+        let (z, s) = (&zeta, saturation.as_deref());
         self.learner
-            .update(&mut c.inner, &self.active, &zeta, gamma, nu, h, &learn)?;
+            .update_saturated(&mut c.inner, &self.active, z, gamma, nu, h, &learn, s)?;
         Ok(())
     }
 
