@@ -344,6 +344,22 @@ impl TorqueLimit {
         let s = saturate(u, self.u_max);
         (s, s != *u)
     }
+
+    /// The sign of each channel's saturation: `+1` above `+u_max`, `-1` below `-u_max`, `0`
+    /// within the limit.
+    #[inline]
+    pub fn saturation_sign(&self, u: &Vector2<f64>) -> [f64; 2] {
+        u.map(|v| {
+            if v > self.u_max {
+                1.0
+            } else if v < -self.u_max {
+                -1.0
+            } else {
+                0.0
+            }
+        })
+        .into()
+    }
 }
 
 impl Default for TorqueLimit {

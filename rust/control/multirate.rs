@@ -562,13 +562,8 @@ impl MultirateController {
         info.collisions = 0;
         if let Some(net) = self.network.as_mut() {
             if self.steps.is_multiple_of(net.cfg.period_steps as u64) {
-                info.collisions = net.sample(
-                    &self.feedback,
-                    &meas,
-                    &desired,
-                    &mut self.held,
-                    self.limit.u_max(),
-                )?;
+                info.collisions =
+                    net.sample(&self.feedback, &meas, &desired, &mut self.held, &self.limit)?;
                 info.network_sample = true;
             }
         }
@@ -677,7 +672,7 @@ impl Network {
 
     /// Network sample k: index once, hold `mu_k = -phi_k w_k` (eq. 30), then update the
     /// weights with `zeta_k` computed under the new `mu_k` (eq. 36 or eq. 12 over h); with
-    /// anti-windup, the torque before saturation at this sample against `u_max` says which
+    /// anti-windup, the torque before saturation at this sample against `limit` says which
     /// outputs' updates would deepen a saturation ([`Modification::AntiWindup`]).
     /// Returns the number of colliding layers.
     fn sample(
@@ -686,7 +681,7 @@ impl Network {
         m: &FlexMeasurement,
         d: &Desired,
         held: &mut NetworkTerms,
-        u_max: f64,
+        limit: &TorqueLimit,
     ) -> Result<usize> {
         fill_inputs(m, d, &mut self.input);
         self.cmac.index(&self.input, &mut self.active)?;
@@ -706,15 +701,9 @@ impl Network {
             // The sign of each output's torque's saturation at this sample, from the torque
             // before saturation under the new mu_k: output j drives joint j % 2 (the outputs
             // are [mu_1k(2), mu_2k(2), u_k(2)], or u_k(2) for the rigid arm).
+            let sign = limit.saturation_sign(&u_raw);
             for (j, s) in self.saturation.iter_mut().enumerate() {
-                let u = u_raw[j % 2];
-                *s = if u > u_max {
-                    1.0
-                } else if u < -u_max {
-                    -1.0
-                } else {
-                    0.0
-                };
+                *s = sign[j % 2];
             }
             Some(&self.saturation[..])
         } else {
