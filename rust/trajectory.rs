@@ -61,6 +61,12 @@ pub struct Sinusoid {
     offset: Vector2<f64>,
     /// Angular frequency `2 pi / P` (rad/s), cached.
     omega: Vector2<f64>,
+    /// The derivatives' constant factors, cached in the order the products round
+    /// (`A w`, `-A w^2`, `-A w^2 w`, `A w^2 w^2`): the same bits as forming them per sample.
+    factor: [Vector2<f64>; 4],
+    /// Whether both joints share `w` and the phase (the paper's trajectory): then one
+    /// `sin_cos` serves both (the same argument, so the same bits).
+    shared_angle: bool,
 }
 
 impl Sinusoid {
@@ -68,13 +74,28 @@ impl Sinusoid {
     /// period 20 s for both joints, zero phase, zero offset.
     pub fn paper() -> Self {
         let amplitude = Vector2::new(23.0_f64.to_radians(), 11.5_f64.to_radians());
-        let period = Vector2::new(20.0, 20.0);
+        Sinusoid::build(amplitude, Vector2::new(20.0, 20.0), Vector2::zeros())
+    }
+
+    /// The sinusoid of checked arguments, zero offset, with its cached constants.
+    fn build(amplitude: Vector2<f64>, period: Vector2<f64>, phase: Vector2<f64>) -> Self {
+        let omega = period.map(|p| 2.0 * PI / p);
+        let w2 = omega.component_mul(&omega);
+        let aw2 = amplitude.component_mul(&w2);
         Sinusoid {
             amplitude,
             period,
-            phase: Vector2::zeros(),
+            phase,
             offset: Vector2::zeros(),
-            omega: period.map(|p| 2.0 * PI / p),
+            omega,
+            factor: [
+                amplitude.component_mul(&omega),
+                -aw2,
+                (-aw2).component_mul(&omega),
+                aw2.component_mul(&w2),
+            ],
+            shared_angle: omega[0].to_bits() == omega[1].to_bits()
+                && phase[0].to_bits() == phase[1].to_bits(),
         }
     }
 
@@ -89,13 +110,7 @@ impl Sinusoid {
                 format!("must be finite and > 0, got {} at index {i}", period[i]),
             ));
         }
-        Ok(Sinusoid {
-            amplitude,
-            period,
-            phase,
-            offset: Vector2::zeros(),
-            omega: period.map(|p| 2.0 * PI / p),
-        })
+        Ok(Sinusoid::build(amplitude, period, phase))
     }
 
     /// The same sinusoid shifted by a constant `offset` (rad, finite) per joint.
@@ -132,19 +147,22 @@ impl Sinusoid {
     /// `theta_d(t)` and its derivatives 1-4 in closed form. A non-finite `t` gives non-finite
     /// values (no check here: this runs every fast step).
     pub fn sample(&self, t: f64) -> Desired {
-        let mut out = Desired::at_rest(Vector2::zeros());
-        for i in 0..2 {
-            let a = self.amplitude[i];
-            let w = self.omega[i];
-            let (s, c) = sin_cos(w * t + self.phase[i]);
-            let w2 = w * w;
-            out.theta[i] = a * s + self.offset[i];
-            out.d1[i] = a * w * c;
-            out.d2[i] = -a * w2 * s;
-            out.d3[i] = -a * w2 * w * c;
-            out.d4[i] = a * w2 * w2 * s;
+        let angle = |i: usize| sin_cos(self.omega[i] * t + self.phase[i]);
+        let (s1, c1) = angle(0);
+        let (s2, c2) = if self.shared_angle {
+            (s1, c1)
+        } else {
+            angle(1)
+        };
+        let (s, c) = (Vector2::new(s1, s2), Vector2::new(c1, c2));
+        let [f1, f2, f3, f4] = &self.factor;
+        Desired {
+            theta: self.amplitude.component_mul(&s) + self.offset,
+            d1: f1.component_mul(&c),
+            d2: f2.component_mul(&s),
+            d3: f3.component_mul(&c),
+            d4: f4.component_mul(&s),
         }
-        out
     }
 }
 
@@ -200,6 +218,40 @@ mod tests {
             -11.5_f64.to_radians() * w.powi(3),
             epsilon = 1e-15
         );
+    }
+
+    /// The per-joint products, in the order `sample` rounded them before its constants were
+    /// cached: the cached factors and the shared angle give the same bits.
+    #[test]
+    fn cached_factors_give_the_per_joint_bits() {
+        let shared = Sinusoid::new(
+            Vector2::new(0.4, -0.2),
+            Vector2::new(20.0, 20.0),
+            Vector2::new(0.3, 0.3),
+        )
+        .unwrap();
+        for s in [Sinusoid::paper(), general(), shared] {
+            for t in [0.0, 0.0005, 3.7, 19.9995, 123.4565, 2.0e4 + 0.25] {
+                let d = s.sample(t);
+                for i in 0..2 {
+                    let (a, w) = (s.amplitude[i], s.omega[i]);
+                    let (sn, c) = sin_cos(w * t + s.phase[i]);
+                    let w2 = w * w;
+                    let want = [
+                        a * sn + s.offset[i],
+                        a * w * c,
+                        -a * w2 * sn,
+                        -a * w2 * w * c,
+                        a * w2 * w2 * sn,
+                    ];
+                    let got = [d.theta[i], d.d1[i], d.d2[i], d.d3[i], d.d4[i]];
+                    for (g, w) in got.iter().zip(want) {
+                        assert_eq!(g.to_bits(), w.to_bits(), "t = {t}, joint {i}");
+                    }
+                }
+            }
+        }
+        assert!(Sinusoid::paper().shared_angle && !general().shared_angle);
     }
 
     #[test]

@@ -15,7 +15,7 @@
 //!
 //! State order: `x = [theta1, theta2, theta1', theta2', phi1, phi2, phi1', phi2']`.
 
-use super::links::{Friction, LinkData, LinkInertia, Payload, TABLE1_ROTOR_INERTIA};
+use super::links::{Friction, FrictionCurve, LinkData, LinkInertia, Payload, TABLE1_ROTOR_INERTIA};
 use super::Plant;
 use crate::error::{require_non_negative, require_positive, Result};
 use crate::math::sin_cos;
@@ -91,6 +91,8 @@ pub struct FlexibleJointArm {
     inertia: LinkInertia,
     inv_rotor_inertia: Vector2<f64>,
     has_spring_damping: bool,
+    /// The rotors' friction curve, its constants formed once.
+    rotor_curve: FrictionCurve,
 }
 
 impl FlexibleJointArm {
@@ -104,6 +106,7 @@ impl FlexibleJointArm {
             inertia,
             inv_rotor_inertia,
             has_spring_damping: params.spring_damping != Vector2::zeros(),
+            rotor_curve: FrictionCurve::new(&params.rotor_friction),
         })
     }
 
@@ -181,9 +184,9 @@ impl Plant<FLEXIBLE_STATES> for FlexibleJointArm {
         let rhs = spring
             - self.inertia.coriolis_sin(s2, &dth)
             - self.params.link_viscous.component_mul(&dth);
-        let ddth = self.inertia.solve_cos(c2, &Vector2::zeros(), &rhs);
-        let ddphi = (u - self.params.rotor_friction.torque(&dphi) - spring)
-            .component_mul(&self.inv_rotor_inertia);
+        let ddth = self.inertia.solve_links_cos(c2, &rhs);
+        let ddphi =
+            (u - self.rotor_curve.torque(&dphi) - spring).component_mul(&self.inv_rotor_inertia);
         FlexibleState::from([x[2], x[3], ddth[0], ddth[1], x[6], x[7], ddphi[0], ddphi[1]])
     }
 

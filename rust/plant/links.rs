@@ -187,14 +187,26 @@ impl LinkInertia {
     #[inline]
     pub fn solve_cos(&self, c2: f64, extra: &Vector2<f64>, rhs: &Vector2<f64>) -> Vector2<f64> {
         let m11 = self.alpha + 2.0 * self.beta * c2 + extra[0];
-        let m12 = self.delta + self.beta * c2;
-        let m22 = self.delta + extra[1];
-        let inv_det = 1.0 / (m11 * m22 - m12 * m12);
-        Vector2::new(
-            (m22 * rhs[0] - m12 * rhs[1]) * inv_det,
-            (m11 * rhs[1] - m12 * rhs[0]) * inv_det,
-        )
+        solve2(m11, self.delta + self.beta * c2, self.delta + extra[1], rhs)
     }
+
+    /// Solves `M(theta) a = rhs` ([`Self::solve_cos`] with `extra = 0`, two additions fewer:
+    /// the same bits, as `M`'s diagonal is positive, never `-0`).
+    #[inline]
+    pub fn solve_links_cos(&self, c2: f64, rhs: &Vector2<f64>) -> Vector2<f64> {
+        let m11 = self.alpha + 2.0 * self.beta * c2;
+        solve2(m11, self.delta + self.beta * c2, self.delta, rhs)
+    }
+}
+
+/// Solves `[m11 m12; m12 m22] a = rhs` by the closed-form inverse.
+#[inline(always)]
+fn solve2(m11: f64, m12: f64, m22: f64, rhs: &Vector2<f64>) -> Vector2<f64> {
+    let inv_det = 1.0 / (m11 * m22 - m12 * m12);
+    Vector2::new(
+        (m22 * rhs[0] - m12 * rhs[1]) * inv_det,
+        (m11 * rhs[1] - m12 * rhs[0]) * inv_det,
+    )
 }
 
 /// Joint friction: viscous, a smooth Coulomb model and an optional static level with its
@@ -288,22 +300,66 @@ impl Friction {
             || self.stiction[1] != 0.0
     }
 
-    /// The friction torque `D(v)` opposing the motion (to be subtracted). Always inlined: it
-    /// sits inside every RK4 stage, and as a call it cost 135 instructions (callgrind).
+    /// The friction torque `D(v)` opposing the motion (to be subtracted); a plant keeps the
+    /// [`FrictionCurve`] instead, whose constants are formed once.
+    pub fn torque(&self, v: &Vector2<f64>) -> Vector2<f64> {
+        FrictionCurve::new(self).torque(v)
+    }
+}
+
+/// [`Friction`]'s `D(v)` with its constants formed once (the reciprocal width, each joint's
+/// Stribeck peak `Fs - Fc`), for the plants' hot path: the same operations on the same
+/// values as forming them per call, so the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionCurve {
+    viscous: Vector2<f64>,
+    coulomb: Vector2<f64>,
+    /// `1 / width`.
+    inv_width: f64,
+    /// `Fs - Fc` where a static level is set, else 0; a zero peak adds 0 exactly (skipped).
+    peak: [f64; 2],
+    stribeck_velocity: f64,
+    /// Whether the Coulomb term is present ([`Friction::has_coulomb`]).
+    coulomb_on: bool,
+}
+
+impl FrictionCurve {
+    /// The curve of `f`.
+    pub fn new(f: &Friction) -> Self {
+        let peak = |i: usize| {
+            if f.stiction[i] != 0.0 {
+                f.stiction[i] - f.coulomb[i]
+            } else {
+                0.0
+            }
+        };
+        FrictionCurve {
+            viscous: f.viscous,
+            coulomb: f.coulomb,
+            inv_width: 1.0 / f.width,
+            peak: [peak(0), peak(1)],
+            stribeck_velocity: f.stribeck_velocity,
+            coulomb_on: f.has_coulomb(),
+        }
+    }
+
+    /// `D(v)`. Always inlined: it sits inside every RK4 stage, and as a call it cost 135
+    /// instructions (callgrind).
     #[inline(always)]
     pub fn torque(&self, v: &Vector2<f64>) -> Vector2<f64> {
         let mut d = self.viscous.component_mul(v);
-        if self.has_coulomb() {
-            let inv_w = 1.0 / self.width;
+        if self.coulomb_on {
+            let inv_w = self.inv_width;
             let t = tanh2([v[0] * inv_w, v[1] * inv_w]);
             for i in 0..2 {
                 let mut level = self.coulomb[i];
-                let r = v[i] / self.stribeck_velocity;
                 // exp(-r^2) is 0 beyond r^2 = 746 (below the smallest subnormal), and a static
                 // level equal to the Coulomb level adds 0 exactly: skip it (the same bits).
-                let peak = self.stiction[i] - self.coulomb[i];
-                if self.stiction[i] != 0.0 && peak != 0.0 && r * r < 746.0 {
-                    level += peak * (-r * r).exp();
+                if self.peak[i] != 0.0 {
+                    let r = v[i] / self.stribeck_velocity;
+                    if r * r < 746.0 {
+                        level += self.peak[i] * (-r * r).exp();
+                    }
                 }
                 d[i] += level * t[i];
             }
@@ -500,5 +556,34 @@ mod tests {
         f.stiction[0] = 0.4;
         let e = f.validate("rotor_viscous", "rotor_coulomb").unwrap_err();
         assert!(e.to_string().starts_with("rotor_static"), "{e}");
+    }
+
+    /// The curve's cached constants give the bits of forming them per call.
+    #[test]
+    fn friction_curve_gives_the_per_call_bits() {
+        let f = Friction {
+            viscous: Vector2::new(4.0, 1.5),
+            coulomb: Vector2::new(0.2, 0.1),
+            width: 0.05,
+            stiction: Vector2::new(0.3, 0.1),
+            stribeck_velocity: 0.02,
+        };
+        let curve = FrictionCurve::new(&f);
+        for v0 in [-3.0, -0.07, -0.01, -1e-6, 0.0, 2e-4, 0.013, 0.5, 40.0] {
+            let v = Vector2::new(v0, -0.5 * v0);
+            let got = curve.torque(&v);
+            let inv_w = 1.0 / f.width;
+            let t = tanh2([v[0] * inv_w, v[1] * inv_w]);
+            for i in 0..2 {
+                let mut level = f.coulomb[i];
+                let r = v[i] / f.stribeck_velocity;
+                let peak = f.stiction[i] - f.coulomb[i];
+                if f.stiction[i] != 0.0 && peak != 0.0 && r * r < 746.0 {
+                    level += peak * (-r * r).exp();
+                }
+                let want = f.viscous[i] * v[i] + level * t[i];
+                assert_eq!(got[i].to_bits(), want.to_bits(), "v = {v0}, joint {i}");
+            }
+        }
     }
 }

@@ -18,7 +18,7 @@ pub mod rk4;
 pub use analysis::{linearize, LINEARIZE_STEP};
 pub use drive::{Drive, DriveParams};
 pub use flexible::{FlexibleJointArm, FlexibleJointParams};
-pub use links::{Friction, LinkData, LinkInertia, Payload};
+pub use links::{Friction, FrictionCurve, LinkData, LinkInertia, Payload};
 pub use rigid::{RigidArm, RigidArmParams};
 pub use rk4::{rk4_step, simulate, simulate_into};
 

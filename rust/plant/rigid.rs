@@ -11,7 +11,7 @@
 //!
 //! State order: `x = [theta1, theta2, theta1', theta2']`.
 
-use super::links::{Friction, LinkData, LinkInertia, Payload, TABLE1_ROTOR_INERTIA};
+use super::links::{Friction, FrictionCurve, LinkData, LinkInertia, Payload, TABLE1_ROTOR_INERTIA};
 use super::Plant;
 use crate::error::{require_non_negative, Result};
 use crate::math::sin_cos;
@@ -70,6 +70,8 @@ impl RigidArmParams {
 pub struct RigidArm {
     params: RigidArmParams,
     inertia: LinkInertia,
+    /// The rotors' friction curve, its constants formed once.
+    rotor_curve: FrictionCurve,
 }
 
 impl RigidArm {
@@ -77,7 +79,11 @@ impl RigidArm {
     pub fn new(params: RigidArmParams) -> Result<Self> {
         params.validate()?;
         let inertia = LinkInertia::new(&params.links, &params.payload)?;
-        Ok(RigidArm { params, inertia })
+        Ok(RigidArm {
+            params,
+            inertia,
+            rotor_curve: FrictionCurve::new(&params.rotor_friction),
+        })
     }
 
     /// Table 1 with a point-mass payload of `payload_kg` at 0.175 m; see
@@ -121,7 +127,7 @@ impl Plant<RIGID_STATES> for RigidArm {
         let (s2, c2) = sin_cos(x[1]);
         let rhs = u
             - self.inertia.coriolis_sin(s2, &dth)
-            - self.params.rotor_friction.torque(&dth)
+            - self.rotor_curve.torque(&dth)
             - self.params.link_viscous.component_mul(&dth);
         let dd = self.inertia.solve_cos(c2, &self.params.rotor_inertia, &rhs);
         RigidState::new(x[2], x[3], dd[0], dd[1])
