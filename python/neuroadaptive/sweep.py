@@ -52,13 +52,15 @@ from neuroadaptive.experiment import (
     DEFAULT_TOLERANCE,
     DEFAULT_WINDOW,
     ExperimentConfig,
+    Result,
     run,
     trials_to_converge,
 )
 
 __all__ = ["CURVE_COLUMNS", "DEFAULT_TOLERANCE", "DEFAULT_WINDOW", "DISTRIBUTION_KINDS",
            "METRIC_COLUMNS",
-           "UNCERTAIN", "SweepTable", "apply_draw", "consistent_friction", "draw", "run_config",
+           "UNCERTAIN", "SweepTable", "apply_draw", "consistent_friction", "draw", "result_metrics",
+           "run_config",
            "sweep", "tradeoff_figure",
            "trials_to_converge"]
 
@@ -113,13 +115,42 @@ def row_checkpoint(checkpoint_dir: str | os.PathLike[str], config: dict[str, Any
     return Path(checkpoint_dir) / f"{hashlib.sha256(text.encode()).hexdigest()[:16]}.ckpt"
 
 
+def result_metrics(result: Result, curves: bool = False) -> dict[str, Any]:
+    """The sweep row's metrics of one run's `Result`: every `METRIC_COLUMNS` entry (and
+    `CURVE_COLUMNS` with `curves`), `wall_s` and `error` None (the run's time is its runner's
+    to measure). What `run_config` reports of its own run, and `sweep(known=...)` of a result
+    it is given."""
+    row: dict[str, Any] = dict.fromkeys(METRIC_COLUMNS + (CURVE_COLUMNS if curves else ()))
+    drift = result.drift
+    row.update(
+        layers_used=int(result.layers), trials=int(result.trials),
+        final_rms_deg=result.final_rms_deg,
+        trials_to_converge=trials_to_converge(result.rms_deg, diverged=result.diverged),
+        diverged=bool(result.diverged),
+        diverged_trial=int(result.diverged_at[1]) + 1 if result.diverged_at else None,
+        max_weight=float(np.max(result.max_weight)) if result.max_weight.size else None,
+        best_rms_deg=drift["best_rms_deg"], best_trial=drift["best_trial"],
+        final_over_best=drift["final_over_best"], trend=drift["trend"],
+        weight_growth=drift["weight_growth"],
+    )
+    if curves:
+        row.update(rms_curve=[float(v) for v in result.rms_deg],
+                   weight_curve=[float(v) for v in result.max_weight])
+    return row
+
+
+def _error_text(e: BaseException) -> str:
+    """A failed run's `error` cell: the exception's type and message on one line."""
+    return f"{type(e).__name__}: {e}".replace("\n", " ")
+
+
 def run_config(config: dict[str, Any], trials: int, curves: bool = False,
                checkpoint_dir: str | os.PathLike[str] | None = None,
                checkpoint_every: int = 50) -> dict[str, Any]:
     """The sweep's worker: one `run` of `ExperimentConfig.from_dict(config)`, summarised as a
-    plain dict of `METRIC_COLUMNS` (and `CURVE_COLUMNS` with `curves`). Every exception (an
-    invalid configuration too) ends up in the row's `error` field; nothing is raised.
-    Module-level and plain data in and out, so any executor can ship it.
+    plain dict of `METRIC_COLUMNS` (and `CURVE_COLUMNS` with `curves`; `result_metrics`).
+    Every exception (an invalid configuration too) ends up in the row's `error` field; nothing
+    is raised. Module-level and plain data in and out, so any executor can ship it.
 
     With `checkpoint_dir` the run checkpoints every `checkpoint_every` trials to
     `row_checkpoint(checkpoint_dir, config, trials)` and resumes from it, so a long row killed
@@ -135,27 +166,13 @@ def run_config(config: dict[str, Any], trials: int, curves: bool = False,
                       checkpoint_every=checkpoint_every)
         else:
             res = run(ExperimentConfig.from_dict(config), trials)
-        drift = res.drift
-        row.update(
-            layers_used=int(res.layers), trials=int(res.trials),
-            final_rms_deg=res.final_rms_deg,
-            trials_to_converge=trials_to_converge(res.rms_deg, diverged=res.diverged),
-            diverged=bool(res.diverged),
-            diverged_trial=int(res.diverged_at[1]) + 1 if res.diverged_at else None,
-            max_weight=float(np.max(res.max_weight)) if res.max_weight.size else None,
-            best_rms_deg=drift["best_rms_deg"], best_trial=drift["best_trial"],
-            final_over_best=drift["final_over_best"], trend=drift["trend"],
-            weight_growth=drift["weight_growth"],
-        )
-        if curves:
-            row.update(rms_curve=[float(v) for v in res.rms_deg],
-                       weight_curve=[float(v) for v in res.max_weight])
+        row = result_metrics(res, curves)
         if ckpt is not None:
             ckpt.unlink(missing_ok=True)
     except (KeyboardInterrupt, SystemExit):
         raise
     except BaseException as e:  # noqa: B036 - pyo3's PanicException derives from BaseException
-        row["error"] = f"{type(e).__name__}: {e}".replace("\n", " ")
+        row["error"] = _error_text(e)
     row["wall_s"] = time.perf_counter() - t0
     return row
 
