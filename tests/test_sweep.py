@@ -10,14 +10,21 @@ import math
 import multiprocessing
 import sys
 import zlib
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 
 import neuroadaptive as na
 import numpy as np
 import pytest
-from neuroadaptive import cli, sweep_plots
-from neuroadaptive.sweep import UNCERTAIN, SweepTable, _default_executor, draw, trials_to_converge
+from neuroadaptive import ExperimentConfig, cli, sweep_plots
+from neuroadaptive.sweep import (
+    UNCERTAIN,
+    SweepTable,
+    _default_executor,
+    draw,
+    grid_configs,
+    trials_to_converge,
+)
 
 distributed = pytest.importorskip("distributed")
 
@@ -252,6 +259,69 @@ def test_bad_sweep_arguments_raise_at_once(base) -> None:
         na.sweep(base, {"payload": [0.1]}, samples=2, distributions={"payload": ("uniform", 0, 1)})
     with pytest.raises(ValueError, match="not a float"):
         na.sweep(base, {"nu": [0.1]}, samples=2, distributions={"layers": ("uniform", 1, 9)})
+
+
+# --- known results -----------------------------------------------------------------------------
+
+
+def _timeless(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def test_known_results_give_the_rows_of_running_them(base, tmp_path) -> None:
+    grid = {"frequency_hz": [50.0, 100.0], "layers": [20]}
+    with CountingExecutor() as ex:
+        ref = na.sweep(base, grid, trials=2, executor=ex, curves=True).records()
+    configs = grid_configs(base, grid)
+    assert list(configs) == [(50.0, 20), (100.0, 20)]
+    assert configs[(100.0, 20)] == base.replace(frequency_hz=100.0, layers=20)
+    with ThreadPoolExecutor(1) as elsewhere, CountingExecutor() as ex:
+        # a Result (its point's float given as an int), and a Future of a longer run under
+        # another name, still going: its first 2 trials
+        known = {(50, 20): na.run(configs[(50.0, 20)], 2),
+                 (100.0, 20): elsewhere.submit(na.run, configs[(100.0, 20)].replace(
+                     name="mine"), 6)}
+        got = na.sweep(base, grid, trials=2, executor=ex, curves=True, out=tmp_path,
+                       known=known).records()
+        assert ex.submitted == 0
+    assert _timeless(got) == _timeless(ref)  # value for value
+    assert len({r["final_rms_deg"] for r in got}) == 2  # the points differ: not vacuous
+    assert all(r["wall_s"] is None for r in got)
+    with CountingExecutor() as ex:  # the known rows went to out like any other
+        again = na.sweep(base, grid, trials=2, executor=ex, curves=True, out=tmp_path)
+        assert ex.submitted == 0
+    assert _timeless(again.records()) == _timeless(ref)
+    with CountingExecutor() as ex:  # one known, one run
+        part = na.sweep(base, grid, trials=2, executor=ex, known={(50.0, 20): known[(50, 20)]})
+        assert [ExperimentConfig.from_dict(c) for c in ex.configs] == [configs[(100.0, 20)]]
+    assert _timeless(part.records()) == _timeless([{k: r[k] for k in part.columns}
+                                                   for r in ref])
+
+
+def test_known_results_fail_as_runs_do_and_must_be_the_points(base) -> None:
+    grid = {"frequency_hz": [50.0, 100.0], "layers": [20]}
+    configs = grid_configs(base, grid)
+    broke: Future[na.Result] = Future()
+    broke.set_exception(RuntimeError("the run\nbroke"))
+    with CountingExecutor() as ex:
+        rows = na.sweep(base, grid, trials=2, executor=ex, known={(50.0, 20): broke}).records()
+        assert ex.submitted == 1
+    assert rows[0]["error"] == "RuntimeError: the run broke"
+    assert rows[0]["final_rms_deg"] is None and rows[1]["error"] is None
+    good = na.run(configs[(50.0, 20)], 2)
+    done: Future[na.Result] = Future()
+    done.set_result(good)
+    for known, kwargs, message in (
+            ({(50.0, 20): good}, {"samples": 2}, "Monte Carlo"),
+            ({(75.0, 20): good}, {}, "not a point"),
+            ({50.0: good}, {}, "tuple"),
+            ({(100.0, 20): good}, {}, "another configuration .frequency_hz differ"),
+            ({(50.0, 20): good}, {"trials": 3}, "asked for 2 trials"),
+            ({(50.0, 20): good.summary()}, {}, "Result"),
+            ({(100.0, 20): done}, {}, "another configuration"),  # found once it is done
+    ):
+        with CountingExecutor(1) as ex, pytest.raises(ValueError, match=message):
+            na.sweep(base, grid, **{"trials": 2, **kwargs}, executor=ex, known=known)
 
 
 # --- Monte Carlo -------------------------------------------------------------------------------

@@ -13,7 +13,8 @@ later one in the process (closed at exit); `executor=` takes any executor, e.g.
 `distributed.Client("tcp://scheduler:8786").get_executor()` for a cluster of many machines
 (every worker needs `neuroadaptive` installed). Without Dask (`pip install neuroadaptive[dask]`)
 a `ProcessPoolExecutor`. Rows stream back as runs finish; a run that fails is a row with its
-`error`, and the sweep goes on.
+`error`, and the sweep goes on. `known=` gives the results of some points (or Futures of them,
+runs still going elsewhere), which then do not run again.
 
 Resuming: with `out=`, each finished row is appended to a CSV at once (and flushed). `out` is a
 CSV file when it ends in ".csv", otherwise a directory (created) holding `sweep.csv`. A sweep
@@ -59,8 +60,8 @@ from neuroadaptive.experiment import (
 
 __all__ = ["CURVE_COLUMNS", "DEFAULT_TOLERANCE", "DEFAULT_WINDOW", "DISTRIBUTION_KINDS",
            "METRIC_COLUMNS",
-           "UNCERTAIN", "SweepTable", "apply_draw", "consistent_friction", "draw", "result_metrics",
-           "run_config",
+           "UNCERTAIN", "SweepTable", "apply_draw", "consistent_friction", "draw", "grid_configs",
+           "result_metrics", "run_config",
            "sweep", "tradeoff_figure",
            "trials_to_converge"]
 
@@ -120,7 +121,7 @@ def result_metrics(result: Result, curves: bool = False) -> dict[str, Any]:
     `CURVE_COLUMNS` with `curves`), `wall_s` and `error` None (the run's time is its runner's
     to measure). What `run_config` reports of its own run, and `sweep(known=...)` of a result
     it is given."""
-    row: dict[str, Any] = dict.fromkeys(METRIC_COLUMNS + (CURVE_COLUMNS if curves else ()))
+    row = _empty_row(curves)
     drift = result.drift
     row.update(
         layers_used=int(result.layers), trials=int(result.trials),
@@ -137,6 +138,11 @@ def result_metrics(result: Result, curves: bool = False) -> dict[str, Any]:
         row.update(rms_curve=[float(v) for v in result.rms_deg],
                    weight_curve=[float(v) for v in result.max_weight])
     return row
+
+
+def _empty_row(curves: bool) -> dict[str, Any]:
+    """Every metric column of a row, None."""
+    return dict.fromkeys(METRIC_COLUMNS + (CURVE_COLUMNS if curves else ()))
 
 
 def _error_text(e: BaseException) -> str:
@@ -156,7 +162,7 @@ def run_config(config: dict[str, Any], trials: int, curves: bool = False,
     `row_checkpoint(checkpoint_dir, config, trials)` and resumes from it, so a long row killed
     midway resumes inside the row; the checkpoint is removed once the row is done."""
     t0 = time.perf_counter()
-    row: dict[str, Any] = dict.fromkeys(METRIC_COLUMNS + (CURVE_COLUMNS if curves else ()))
+    row = _empty_row(curves)
     ckpt = None
     try:
         if checkpoint_dir is not None:
@@ -451,6 +457,108 @@ def _jobs(base: ExperimentConfig, grid: Mapping[str, Sequence[Any]], samples: in
     return jobs
 
 
+def _grid(grid: Mapping[str, Sequence[Any]] | None,
+          points: Sequence[Mapping[str, Any]] | None) -> dict[str, Sequence[Any]]:
+    """The swept fields and their values of `grid` or of `points`, checked."""
+    out: dict[str, Sequence[Any]] = dict(grid or {})
+    if points is not None:
+        if out:
+            raise ValueError("points: give either grid or points, not both")
+        if isinstance(points, Mapping) or not points or not all(
+                isinstance(p, Mapping) for p in points):
+            raise ValueError(f"points: must be a non-empty list of {{field: value}} dicts, "
+                             f"got {points!r}")
+        out = {k: [p[k] for p in points if k in p] for p in points for k in p}
+    unknown = sorted(set(out) - set(_FIELDS))
+    if unknown:
+        raise ValueError(f"grid: unknown ExperimentConfig field(s): {', '.join(unknown)}")
+    for name, vals in out.items():
+        if isinstance(vals, str | bytes) or not isinstance(vals, Sequence) or not vals:
+            raise ValueError(f"grid: {name} needs a non-empty list of values, got {vals!r}")
+    return out
+
+
+def grid_configs(base_config: ExperimentConfig, grid: Mapping[str, Sequence[Any]] | None = None,
+                 *, points: Sequence[Mapping[str, Any]] | None = None,
+                 ) -> dict[tuple[Any, ...], ExperimentConfig]:
+    """The configuration each point of `sweep(base_config, grid)` (or of `points=`) runs, in
+    the table's order, by the point's key in `sweep(known=...)`: the tuple of its swept values
+    in the order of the grid's fields (a float field's values as floats, lists as tuples).
+    A point whose configuration is invalid (an error row in the sweep) raises ValueError."""
+    if not isinstance(base_config, ExperimentConfig):
+        raise ValueError(f"base_config: must be an ExperimentConfig, got {type(base_config)}")
+    grid = _grid(grid, points)
+    return {tuple(job.values[f] for f in grid): ExperimentConfig.from_dict(job.config)
+            for job in _jobs(base_config, grid, 0, 0, {}, points)}
+
+
+def _known(known: Mapping[tuple[Any, ...], Result | Future[Any]] | None, jobs: Sequence[_Job],
+           swept: Sequence[str], base: ExperimentConfig, trials: int,
+           samples: int) -> dict[int, Result | Future[Any]]:
+    """`known` by the order of its jobs, checked: every key a point of the sweep, every value
+    a Result (of that point's configuration and trials: `_stand_in`) or a Future."""
+    if known is None:
+        return {}
+    if not isinstance(known, Mapping):
+        raise ValueError(f"known: must be a mapping {{point: Result or Future}}, got "
+                         f"{type(known).__name__}")
+    if known and samples:
+        raise ValueError("known: results stand in for the runs of the grid points themselves, "
+                         "not for Monte Carlo samples of them (samples > 0)")
+    base_dict = base.to_dict(full=True)
+    by_point = {tuple(_cell(job.values[f]) for f in swept): job for job in jobs}
+    out: dict[int, Result | Future[Any]] = {}
+    for point, given in known.items():
+        if not isinstance(point, tuple) or len(point) != len(swept):
+            raise ValueError(f"known: a point is the tuple of its values of "
+                             f"({', '.join(swept)}), got {point!r}")
+        job = by_point.get(tuple(_cell(_coerce(base_dict, f, v))
+                                 for f, v in zip(swept, point, strict=True)))
+        if job is None:
+            raise ValueError(f"known: {point!r} is not a point of this sweep")
+        if isinstance(given, Result):
+            _stand_in(given, job, trials)  # a wrong result fails now, before any run
+        elif not isinstance(given, Future):
+            raise ValueError(f"known: {point!r}: must be a Result or a concurrent.futures."
+                             f"Future of one, got {type(given).__name__}")
+        out[job.order] = given
+    return out
+
+
+def _stand_in(result: Any, job: _Job, trials: int) -> Result:
+    """`result` as the run of `job`: checked to be of its configuration (the name aside) and
+    asked for at least `trials` trials; a longer run gives its first `trials` (`Result.head`,
+    the same bits as a run of that length)."""
+    where = f"known: {tuple(job.values.values())!r}"
+    if not isinstance(result, Result):
+        raise ValueError(f"{where}: the Future's value must be a Result, got "
+                         f"{type(result).__name__}")
+    cfg = ExperimentConfig.from_dict(job.config)
+    if result.config.replace(name=cfg.name) != cfg:
+        differ = [f for f in _FIELDS
+                  if f != "name" and getattr(result.config, f) != getattr(cfg, f)]
+        raise ValueError(f"{where}: the result is of another configuration "
+                         f"({', '.join(differ)} differ from the point's)")
+    if result.trials_requested < trials:
+        raise ValueError(f"{where}: the result was asked for {result.trials_requested} trials, "
+                         f"the sweep runs {trials}")
+    return result if result.trials_requested == trials else result.head(trials)
+
+
+def _known_metrics(fut: Future[Any], job: _Job, trials: int, curves: bool) -> dict[str, Any]:
+    """The row metrics of a known Future: its Result's, or an error row if it raised (as a run
+    that fails in `run_config`)."""
+    try:
+        result = fut.result()
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException as e:  # noqa: B036 - pyo3's PanicException derives from BaseException
+        row = _empty_row(curves)
+        row["error"] = _error_text(e)
+        return row
+    return result_metrics(_stand_in(result, job, trials), curves)
+
+
 def _sweep_id(base: ExperimentConfig, swept: Sequence[str], trials: int,
               dists: Mapping[str, Any]) -> str:
     """A fingerprint of everything that makes a row besides its key."""
@@ -590,7 +698,8 @@ def sweep(base_config: ExperimentConfig, grid: Mapping[str, Sequence[Any]] | Non
           executor: Executor | Any | None = None, out: str | os.PathLike[str] | None = None,
           workers: int | None = None, progress: bool = False,
           points: Sequence[Mapping[str, Any]] | None = None,
-          curves: bool = False, checkpoint_every: int | None = None) -> SweepTable:
+          curves: bool = False, checkpoint_every: int | None = None,
+          known: Mapping[tuple[Any, ...], Result | Future[Any]] | None = None) -> SweepTable:
     """Runs `base_config.replace(**point)` for every combination of `grid` ({field: values}),
     `trials` trials each, and returns the `SweepTable` (one row per run, grid order).
 
@@ -607,26 +716,24 @@ def sweep(base_config: ExperimentConfig, grid: Mapping[str, Sequence[Any]] | Non
     `checkpoint_every=K` too, every row also checkpoints every K trials into a `checkpoints/`
     folder beside the CSV, so a long row resumes inside the row.
 
+    `known={point: result}` takes the results of some points instead of running them: a point
+    is the tuple of its values of the swept fields, in the grid's order (`grid_configs` gives
+    every point's key and configuration), and its result a `Result` of that configuration (the
+    name aside) asked for `trials` trials or more (a longer run gives its first `trials`,
+    `Result.head`), or a `concurrent.futures.Future` of one, e.g. of a run still going in the
+    same executor. The row is formed from it as `run_config` forms its own (`result_metrics`;
+    `wall_s` None), is streamed to `out` like any other, and counts in the progress; the other
+    points are submitted at once, and the sweep waits for a known Future that is not done. A
+    Future that raised gives a row with that `error`, as a failed run does. Only without
+    Monte Carlo (`samples=0`); a result of another configuration or fewer trials, or a point
+    not in the sweep, is a ValueError.
+
     An unknown field or bad sweep argument raises ValueError at once; a value that makes the
     configuration (or its run) fail gives a row with that `error`.
     """
     if not isinstance(base_config, ExperimentConfig):
         raise ValueError(f"base_config: must be an ExperimentConfig, got {type(base_config)}")
-    grid = dict(grid or {})
-    if points is not None:
-        if grid:
-            raise ValueError("points: give either grid or points, not both")
-        if isinstance(points, Mapping) or not points or not all(
-                isinstance(p, Mapping) for p in points):
-            raise ValueError(f"points: must be a non-empty list of {{field: value}} dicts, "
-                             f"got {points!r}")
-        grid = {k: [p[k] for p in points if k in p] for p in points for k in p}
-    unknown = sorted(set(grid) - set(_FIELDS))
-    if unknown:
-        raise ValueError(f"grid: unknown ExperimentConfig field(s): {', '.join(unknown)}")
-    for name, vals in grid.items():
-        if isinstance(vals, str | bytes) or not isinstance(vals, Sequence) or not vals:
-            raise ValueError(f"grid: {name} needs a non-empty list of values, got {vals!r}")
+    grid = _grid(grid, points)
     if not isinstance(trials, int) or isinstance(trials, bool) or trials < 1:
         raise ValueError(f"trials: must be an int >= 1, got {trials!r}")
     if not isinstance(samples, int) or isinstance(samples, bool) or samples < 0:
@@ -664,6 +771,7 @@ def sweep(base_config: ExperimentConfig, grid: Mapping[str, Sequence[Any]] | Non
     columns = (*swept, *_KEY_COLUMNS, *drawn, *metric_columns, _ID_COLUMN)
     sweep_id = _sweep_id(base_config, swept, trials, dists)
     jobs = _jobs(base_config, grid, samples, seed, dists, points)
+    given = _known(known, jobs, swept, base_config, trials, samples)
 
     def key_row(job: _Job, metrics: dict[str, Any]) -> dict[str, Any]:
         return {**job.values, "sample": job.sample, "mc_seed": mc_seed, **job.drawn,
@@ -683,7 +791,8 @@ def sweep(base_config: ExperimentConfig, grid: Mapping[str, Sequence[Any]] | Non
     # Longest runs first (the network's share of a run grows with frequency x layers), so the
     # last runs to finish are short ones and no core idles through a long tail; the rows keep
     # the grid's order.
-    todo = sorted((j for j in jobs if j.order not in rows), key=lambda j: -_work(j.config))
+    todo = sorted((j for j in jobs if j.order not in rows and j.order not in given),
+                  key=lambda j: -_work(j.config))
 
     resources: list[Any] = []
     if todo and executor is None:
@@ -692,6 +801,16 @@ def sweep(base_config: ExperimentConfig, grid: Mapping[str, Sequence[Any]] | Non
     fh = open(path, "a", newline="") if path is not None else None  # noqa: SIM115
     finished = False
     futures: dict[Future[dict[str, Any]], _Job] = {}
+    waiting: dict[Future[Any], list[_Job]] = {}  # the known Futures (the caller's, not ours)
+
+    def finish(job: _Job, metrics: dict[str, Any]) -> None:
+        row = key_row(job, {m: metrics.get(m) for m in metric_columns})
+        rows[job.order] = row
+        if fh is not None:
+            fh.write(_csv_text(columns, [row], header=False))
+            fh.flush()
+        bar.set(len(rows), rms=row["final_rms_deg"])
+
     try:
         for job in todo:
             assert executor is not None
@@ -702,19 +821,24 @@ def sweep(base_config: ExperimentConfig, grid: Mapping[str, Sequence[Any]] | Non
             else:
                 futures[executor.submit(run_config, job.config, trials, curves)] = job
         bar.set(len(rows))
-        for fut in as_completed(futures):
-            job = futures[fut]
+        for order, res in given.items():
+            if order in rows:
+                continue  # resumed from out
+            if isinstance(res, Future):
+                waiting.setdefault(res, []).append(jobs[order])
+            else:
+                finish(jobs[order], result_metrics(_stand_in(res, jobs[order], trials), curves))
+        for fut in as_completed([*futures, *waiting]):
+            if fut in waiting:
+                for job in waiting[fut]:
+                    finish(job, _known_metrics(fut, job, trials, curves))
+                continue
             try:
                 metrics = fut.result()
             except Exception as e:  # the executor failed (a worker died): not the run
                 metrics = dict.fromkeys(metric_columns)
                 metrics["error"] = f"executor: {type(e).__name__}: {e}".replace("\n", " ")
-            row = key_row(job, {m: metrics.get(m) for m in metric_columns})
-            rows[job.order] = row
-            if fh is not None:
-                fh.write(_csv_text(columns, [row], header=False))
-                fh.flush()
-            bar.set(len(rows), rms=row["final_rms_deg"])
+            finish(futures[fut], metrics)
         finished = True
     finally:
         if not finished:
