@@ -14,7 +14,7 @@ import math
 import os
 import tempfile
 from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
+from concurrent.futures import Executor, Future, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -885,10 +885,15 @@ def run_many(cfgs: Sequence[ExperimentConfig], trials: int = 150, *, threads: in
             max_workers=max(1, min(threads, len(cfgs) or 1))) as pool:
         futures = [pool.submit(run, c, trials, progress=False, traces=traces,
                                trace_every=trace_every) for c in cfgs]
-        with Progress(len(futures), f"{len(futures)} runs x {trials} trials", progress,
-                      unit="run") as bar:
-            for fut in as_completed(futures):
-                res = fut.result() if fut.exception() is None else None
-                bar.advance(rms=res.final_rms_deg if res is not None else None)
-        results = [f.result() for f in futures]
-    return results
+        return _collect(futures, trials, progress)
+
+
+def _collect(futures: Sequence[Future[Result]], trials: int, progress: bool) -> list[Result]:
+    """The results of runs of `trials` trials submitted to an executor, in order, with
+    `run_many`'s progress bar; the first run that raised raises."""
+    with Progress(len(futures), f"{len(futures)} runs x {trials} trials", progress,
+                  unit="run") as bar:
+        for fut in as_completed(futures):
+            res = fut.result() if fut.exception() is None else None
+            bar.advance(rms=res.final_rms_deg if res is not None else None)
+    return [f.result() for f in futures]
