@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import shutil
+from concurrent.futures import ThreadPoolExecutor
 
 import neuroadaptive as na
 import numpy as np
 import pytest
 from doclinks import ROOT, markdown_links
-from neuroadaptive import cli, report
+from neuroadaptive import ExperimentConfig, cli, report
+from neuroadaptive.sweep import METRIC_COLUMNS, grid_configs, result_metrics, run_config
 
 SECTIONS = ("## Table 3", "## The plants against the robot's own measurements", "## Fig. 3",
             "## Table 5", "### 25 Hz", "### The network's readings", "## Configuration",
@@ -104,6 +106,47 @@ def test_results_json_round_trips_through_the_loader(quick) -> None:
     t3 = raw["table3"]
     assert t3["frequencies_hz"] == [25, 50, 100, 200]
     assert len(t3["lambda_min"]) == len(t3["payloads_kg"]) == 3
+
+
+class RecordingExecutor(ThreadPoolExecutor):
+    """A thread pool that keeps the configuration of every run submitted to it (`run`'s
+    ExperimentConfig or the sweep worker's config dict)."""
+
+    def __init__(self) -> None:
+        super().__init__(max_workers=2)
+        self.configs: list[ExperimentConfig] = []
+
+    def submit(self, fn, /, *args, **kwargs):  # type: ignore[no-untyped-def]
+        cfg = args[0]
+        self.configs.append(cfg if isinstance(cfg, ExperimentConfig)
+                            else ExperimentConfig.from_dict(cfg))
+        return super().submit(fn, *args, **kwargs)
+
+
+def test_no_network_run_of_the_report_runs_twice() -> None:
+    plant = na.paper.DEFAULT_PLANT_NAME
+    runs = report.plan(1, experiments=[2, 4], plants=[plant])
+    with RecordingExecutor() as pool:
+        lasting, table = report._network_runs(pool, runs, 1, 2, plant, progress=False)
+    # Table 5's experiment 4 is the long runs' first trial, and the trade-off sweep's cells of
+    # the report's own configurations take those runs' results: 3 of its 16 cells here.
+    ran = [c.replace(name="") for c in pool.configs]
+    assert len(ran) == len(runs) - 3 + len(lasting) + 16 - 3
+    assert not any(a == b for i, a in enumerate(ran) for b in ran[i + 1:])
+    rows = {(r["frequency_hz"], r["layers"]): r for r in table.records()}
+    by_key = {r.key: r for r in runs}
+    timed = [m for m in METRIC_COLUMNS if m != "wall_s"]
+    cells = grid_configs(report.variant(na.paper.experiment(4), "learning")[0],
+                         report.TRADEOFF_GRID)
+    for point, key in (((50.0, 400), "exp4-learning"), ((100.0, 200), "exp2-learning"),
+                       ((25.0, 800), "25hz-delta-learning")):
+        res = by_key[key].result
+        assert res is not None and res.trials == 1
+        assert {m: rows[point][m] for m in timed} == {m: result_metrics(res)[m] for m in timed}
+        ran_here = run_config(cells[point].to_dict(full=True), 1)  # what the sweep would say
+        assert {m: rows[point][m] for m in timed} == {m: ran_here[m] for m in timed}
+        assert rows[point]["wall_s"] is None
+    assert sum(r["wall_s"] is not None and r["error"] is None for r in rows.values()) == 13
 
 
 def test_the_learning_variant_names_and_justifies_every_change() -> None:

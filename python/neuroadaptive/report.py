@@ -19,7 +19,7 @@ import platform
 import re
 import time
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,8 +35,15 @@ from neuroadaptive import (
     plots,
     stability,
 )
-from neuroadaptive.experiment import ExperimentConfig, Result, run_many, trials_to_converge
-from neuroadaptive.sweep import sweep, tradeoff_figure
+from neuroadaptive.experiment import (
+    ExperimentConfig,
+    Result,
+    _collect,
+    run,
+    run_many,
+    trials_to_converge,
+)
+from neuroadaptive.sweep import SweepTable, grid_configs, sweep, tradeoff_figure
 
 #: The trade-off sweep of the report: network rate x layers on experiment 4, learning variant.
 TRADEOFF_GRID = {"frequency_hz": (25.0, 50.0, 100.0, 200.0), "layers": (100, 200, 400, 800)}
@@ -215,33 +222,8 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
     baselines = by_plant[default]
 
     runs = plan(trials, experiments, plants)
-    tradeoff_base, _ = variant(paper.experiment(4, plant=default), "learning")
-    driver = ThreadPoolExecutor(2)
-    # The longest runs first (the long-run summary), so no core idles at the end.
-    log(f"long-run summary: experiment 4 in {len(paper.VARIANTS)} variants, {long_trials} trials")
-    long_cfgs = [paper.variant(paper.experiment(4, plant=default), v) for v in paper.VARIANTS]
-    # A Table 5 run of a long run's configuration is that run's first trials (Result.head: the
-    # same bits), so it is not run twice.
-    shared = {i: long_cfgs.index(r.config) for i, r in enumerate(runs)
-              if long_trials >= trials and r.config in long_cfgs}
-    lasting_f = driver.submit(run_many, long_cfgs, trials=long_trials, executor=pool,
-                              traces=_trace_trials(trials) if shared else False, trace_every=20)
-    tradeoff = driver.submit(sweep, tradeoff_base, TRADEOFF_GRID, trials=trials, executor=pool)
-    own = [r for i, r in enumerate(runs) if i not in shared]
-    log(f"Table 5, 25 Hz and the readings: {len(runs)} network runs of {trials} trials on "
-        f"{len(plants)} plant(s), {len(shared)} of them the long runs' first trials")
-    results = run_many([r.config for r in own], trials=trials, progress=progress,
-                       traces=_trace_trials(trials), trace_every=20, executor=pool)
-    for r, res in zip(own, results, strict=True):
-        r.result = res
-
-    log(f"trade-off sweep: {len(TRADEOFF_GRID['frequency_hz']) * len(TRADEOFF_GRID['layers'])}"
-        f" runs of {trials} trials (frequency x layers, experiment 4, learning variant)")
-    table = tradeoff.result()
-    lasting = lasting_f.result()
-    for i, j in shared.items():
-        runs[i].result = lasting[j].head(trials)
-    pool.shutdown(), driver.shutdown()
+    lasting, table = _network_runs(pool, runs, trials, long_trials, default, progress)
+    pool.shutdown()
 
     log("sensor faults: the robust variant under 0, 0.1 and 1 % encoder glitches")
     fault_lines, fault_figure = faults.report_section(out, trials=min(trials, 20))
@@ -276,6 +258,54 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
                                              docs_base(out)))
     log(f"wrote {out / 'report.md'} in {data['wall_time_s']:.1f} s")
     return data
+
+
+def _network_runs(pool: Executor, runs: list[Run], trials: int, long_trials: int, plant: str,
+                  progress: bool) -> tuple[list[Result], SweepTable]:
+    """Runs the network runs of the report in `pool`: `runs` (each gets its result), the
+    long-run summary (experiment 4 in every variant on `plant`, `long_trials` trials; its
+    results, in `paper.VARIANTS` order) and the trade-off sweep (its table). The long runs are
+    queued first, so no core idles through a long tail; the sweep's cells go in last, and run
+    while the other runs do. Nothing runs twice: a run of a long run's configuration is that
+    run's first trials (`Result.head`, the same bits), and a sweep cell of the configuration
+    and trials of one of the report's runs takes that run's result (`sweep(known=...)`)."""
+    def log(text: str) -> None:
+        _progress.message(text, progress)
+
+    log(f"long-run summary: experiment 4 in {len(paper.VARIANTS)} variants, {long_trials} trials")
+    long_cfgs = [paper.variant(paper.experiment(4, plant=plant), v) for v in paper.VARIANTS]
+    shared = {i: long_cfgs.index(r.config) for i, r in enumerate(runs)
+              if long_trials >= trials and r.config in long_cfgs}
+    long_traces = _trace_trials(trials) if shared else False
+    lasting_f = [pool.submit(run, c, long_trials, traces=long_traces, trace_every=20)
+                 for c in long_cfgs]
+    own = [r for i, r in enumerate(runs) if i not in shared]
+    log(f"Table 5, 25 Hz and the readings: {len(runs)} network runs of {trials} trials on "
+        f"{len({r.plant for r in runs})} plant(s), {len(shared)} of them the long runs' first "
+        "trials")
+    own_f = [pool.submit(run, r.config, trials, traces=_trace_trials(trials), trace_every=20)
+             for r in own]
+    # The sweep's cells that are runs of the report's own, by configuration (the name aside).
+    ours = list(zip([r.config for r in own], own_f, strict=True))
+    if long_trials >= trials:
+        ours += zip(long_cfgs, lasting_f, strict=True)
+    tradeoff_base, _ = variant(paper.experiment(4, plant=plant), "learning")
+    cells = grid_configs(tradeoff_base, TRADEOFF_GRID)
+    known = {point: fut for point, cfg in cells.items() for c, fut in ours
+             if c.replace(name=cfg.name) == cfg}
+    # The sweep waits for its known cells in a thread of its own while the runs go on.
+    with ThreadPoolExecutor(1) as driver:
+        tradeoff = driver.submit(sweep, tradeoff_base, TRADEOFF_GRID, trials=trials,
+                                 executor=pool, known=known)
+        for r, res in zip(own, _collect(own_f, trials, progress), strict=True):
+            r.result = res
+        log(f"trade-off sweep: {len(cells)} runs of {trials} trials (frequency x layers, "
+            f"experiment 4, learning variant), {len(known)} of them the report's own runs")
+        table = tradeoff.result()
+    lasting = [f.result() for f in lasting_f]
+    for i, j in shared.items():
+        runs[i].result = lasting[j].head(trials)
+    return lasting, table
 
 
 def _figures(out: Path, baselines: dict[str, Result], runs: list[Run], trials: int) -> list[Path]:
