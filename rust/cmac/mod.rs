@@ -758,6 +758,78 @@ mod tests {
     }
 
     #[test]
+    fn delta_update_on_the_span_is_the_whole_row_kernel_bit_for_bit() {
+        // The whole-row kernel as it was before the span: every output of a distinct cell
+        // gets a w + p b (a = 1 - gamma nu, b = gamma c zeta_j if it learns, else a = 1,
+        // b = 0) for the specialised output counts, and only the learning outputs change
+        // otherwise.
+        fn whole_row(
+            c: &Cmac,
+            w: &mut [f64],
+            a: &ActiveCells,
+            z: &[f64],
+            g: f64,
+            nu: f64,
+            learn: &[bool],
+        ) {
+            let (k, keep, gc) = (c.outputs(), 1.0 - g * nu, g * c.basis_value());
+            for (cell, p) in a.distinct() {
+                let p = f64::from(p);
+                for j in 0..k {
+                    let at = cell as usize * k + j;
+                    if learn[j] {
+                        w[at] = keep * w[at] + p * (gc * z[j]);
+                    } else if [1, 2, 3, 4, 6].contains(&k) {
+                        w[at] = 1.0 * w[at] + p * 0.0;
+                    }
+                }
+            }
+        }
+        let mut rng = Lcg(11);
+        for k in 1..=7 {
+            let mut c = Cmac::new(CmacConfig {
+                outputs: k,
+                layers: 24,
+                memory: 31,
+                ..CmacConfig::paper(vec![0.0; 3], vec![1.0; 3])
+            })
+            .unwrap();
+            let mut a = c.active_cells();
+            let mut saw_collision = false;
+            // Every mask: contiguous spans, spans with gaps, single outputs, all, none.
+            for mask in 0..1u32 << k {
+                let learn: Vec<bool> = (0..k).map(|j| mask >> j & 1 == 1).collect();
+                let w0: Vec<f64> = (0..31 * k).map(|_| rng.uniform() - 0.5).collect();
+                c.set_weights(&w0).unwrap();
+                let mut want = w0.clone();
+                for _ in 0..3 {
+                    let x: Vec<f64> = (0..3).map(|_| rng.uniform()).collect();
+                    c.index(&x, &mut a).unwrap();
+                    saw_collision |= a.collisions() > 0;
+                    let z: Vec<f64> = (0..k).map(|_| 4.0 * rng.uniform() - 2.0).collect();
+                    let (g, nu) = (0.1 + rng.uniform(), 2.0 * rng.uniform());
+                    c.delta_update(&a, &z, g, nu, &learn).unwrap();
+                    whole_row(&c, &mut want, &a, &z, g, nu, &learn);
+                }
+                for (i, (got, want)) in c.weights().iter().zip(&want).enumerate() {
+                    assert_eq!(
+                        got.to_bits(),
+                        want.to_bits(),
+                        "k {k}, mask {mask:b}, weight {i}"
+                    );
+                }
+            }
+            assert!(saw_collision, "k {k}");
+        }
+        assert_eq!(
+            rows::learning_span(&[false, true, false, true, false]),
+            Some((1, 4))
+        );
+        assert_eq!(rows::learning_span(&[true]), Some((0, 1)));
+        assert_eq!(rows::learning_span(&[false; 3]), None);
+    }
+
+    #[test]
     fn multiplicities_match_a_direct_count() {
         // M = 40,000: about two repeated cells per input; M = 500: hundreds.
         for (memory, few) in [(40_000, true), (500, false)] {

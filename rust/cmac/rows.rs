@@ -1,6 +1,7 @@
 //! Row kernels over the active cells' weight rows (cell-major: row `cell` holds its `k`
 //! outputs): the network output and the delta rule. Specialised at compile time for the
-//! common output counts (1, 2, 3, 4, 6), with a generic fallback.
+//! common widths (1, 2, 3, 4, 6: the output count for the output, the learning outputs' span
+//! for the delta rule), with a generic fallback.
 
 /// `out_j = c sum_l w[cells_l, j]` (eq. (36)'s `phi^T w`: a cell hit by two layers counts
 /// twice). Summation order, fixed so every call gives the same bits: four partial sums over
@@ -93,10 +94,21 @@ fn sum_fixed<const K: usize>(w: &[f64], cells: &[u32], c: f64, out: &mut [f64]) 
     }
 }
 
+/// The columns `lo..hi` of a cell's row that an update with mask `learn` can move: `lo` the
+/// first learning output, `hi` the last one plus one (outputs inside the span that do not learn
+/// are stepped by zero); `None` when no output learns.
+pub(crate) fn learning_span(learn: &[bool]) -> Option<(usize, usize)> {
+    let lo = learn.iter().position(|&on| on)?;
+    let hi = learn.iter().rposition(|&on| on)? + 1;
+    Some((lo, hi))
+}
+
 /// Delta rule, eq. (36), on the distinct active cells: for every layer with multiplicity
 /// `p > 0` (its cell's first layer) and every learning output `j`,
-/// `w <- w + gamma (p c zeta_j - nu w)`, evaluated as `(1 - gamma nu) w + p (gamma c zeta_j)`;
-/// the other outputs keep their weights exactly.
+/// `w <- w + gamma (p c zeta_j - nu w)`, evaluated as `(1 - gamma nu) w + p (gamma c zeta_j)`.
+/// Only the columns of [`learning_span`] are touched: an output inside it that does not learn
+/// gets `1 w + p 0`, one outside it keeps its weight. (Every output used to get `1 w + p 0`,
+/// which is `w` to the bit except that it turns `-0.0` into `+0.0`.)
 #[allow(clippy::too_many_arguments)]
 pub(super) fn delta_rows(
     w: &mut [f64],
@@ -151,22 +163,26 @@ fn delta_rows_body(
     nu: f64,
     learn: &[bool],
 ) {
+    let Some((lo, hi)) = learning_span(learn) else {
+        return;
+    };
     let keep = 1.0 - gamma * nu;
     let gc = gamma * c;
-    match k {
-        1 => delta_fixed::<1>(w, cells, mult, keep, gc, zeta, learn),
-        2 => delta_fixed::<2>(w, cells, mult, keep, gc, zeta, learn),
-        3 => delta_fixed::<3>(w, cells, mult, keep, gc, zeta, learn),
-        4 => delta_fixed::<4>(w, cells, mult, keep, gc, zeta, learn),
-        6 => delta_fixed::<6>(w, cells, mult, keep, gc, zeta, learn),
-        _ => {
+    let (zeta, learn) = (&zeta[lo..hi], &learn[lo..hi]);
+    match hi - lo {
+        1 => delta_fixed::<1>(w, k, lo, cells, mult, keep, gc, zeta, learn),
+        2 => delta_fixed::<2>(w, k, lo, cells, mult, keep, gc, zeta, learn),
+        3 => delta_fixed::<3>(w, k, lo, cells, mult, keep, gc, zeta, learn),
+        4 => delta_fixed::<4>(w, k, lo, cells, mult, keep, gc, zeta, learn),
+        6 => delta_fixed::<6>(w, k, lo, cells, mult, keep, gc, zeta, learn),
+        n => {
             for (&cell, &p) in cells.iter().zip(mult) {
                 if p == 0 {
                     continue;
                 }
                 let p = f64::from(p);
-                let at = cell as usize * k;
-                for ((wj, &z), &on) in w[at..at + k].iter_mut().zip(zeta).zip(learn) {
+                let row = &mut w[cell as usize * k + lo..][..n];
+                for ((wj, &z), &on) in row.iter_mut().zip(zeta).zip(learn) {
                     if on {
                         *wj = keep * *wj + p * (gc * z);
                     }
@@ -176,9 +192,14 @@ fn delta_rows_body(
     }
 }
 
+/// [`delta_rows`] on the `W` columns from `lo` of rows of stride `k` (`zeta`, `learn`: those
+/// columns').
 #[inline(always)]
-fn delta_fixed<const K: usize>(
+#[allow(clippy::too_many_arguments)]
+fn delta_fixed<const W: usize>(
     w: &mut [f64],
+    k: usize,
+    lo: usize,
     cells: &[u32],
     mult: &[u32],
     keep: f64,
@@ -186,28 +207,29 @@ fn delta_fixed<const K: usize>(
     zeta: &[f64],
     learn: &[bool],
 ) {
-    // Non-learning outputs: w <- 1 w + p 0 = w, exactly.
-    let mut a = [1.0; K];
-    let mut b = [0.0; K];
-    for j in 0..K {
+    // Non-learning outputs: w <- 1 w + p 0 = w (but -0.0 -> +0.0).
+    let mut a = [1.0; W];
+    let mut b = [0.0; W];
+    for j in 0..W {
         if learn[j] {
             a[j] = keep;
             b[j] = gc * zeta[j];
         }
     }
-    let (rows, _) = w.as_chunks_mut::<K>();
     assert!(
-        in_range(cells, rows.len()),
+        lo + W <= k && in_range(cells, w.len() / k),
         "active cells outside the memory"
     );
+    let base = w.as_mut_ptr();
     for (&cell, &p) in cells.iter().zip(mult) {
         if p == 0 {
             continue;
         }
-        // SAFETY: every cell is below rows.len() (asserted above).
-        let row = unsafe { rows.get_unchecked_mut(cell as usize) };
+        // SAFETY: cell < w.len() / k and lo + W <= k (asserted above), so the row's columns
+        // lo..lo + W lie inside w, and no other reference into w is live.
+        let row = unsafe { &mut *base.add(cell as usize * k + lo).cast::<[f64; W]>() };
         let p = f64::from(p);
-        for j in 0..K {
+        for j in 0..W {
             row[j] = a[j] * row[j] + p * b[j];
         }
     }
