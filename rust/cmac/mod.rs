@@ -23,6 +23,7 @@ pub mod persist;
 mod rows;
 
 pub use active::ActiveCells;
+pub(crate) use rows::learning_span;
 
 use crate::error::{
     require_all_finite, require_len, require_non_negative, require_positive, Error, Result,

@@ -21,7 +21,7 @@ pub use robust::{Modification, Robust};
 pub use rule::UpdateRule;
 pub use smoothing::Smoother;
 
-use crate::cmac::{ActiveCells, Cmac};
+use crate::cmac::{learning_span, ActiveCells, Cmac};
 use crate::error::{require_positive, Error, Result};
 
 /// The entry of `all` whose `name` is `given` (case-insensitive; `-` and `_` alike; `aliases`
@@ -279,25 +279,15 @@ impl Learner {
         self.modified_any(cmac, active, args)
     }
 
-    /// [`Self::modified`] compiled for the common output counts (the row loops unroll), else
-    /// for any.
+    /// The update of [`Self::update`] after its checks. The row loops work on the learning
+    /// outputs' span `lo..hi` ([`learning_span`]), compiled for its common widths (1, 2, 3, 4,
+    /// 6; else for any), the row stride `k` read at run time. Each learning weight gets the
+    /// same operations in the same order as on the whole row, so the same bits. A weight
+    /// outside the span keeps its value; on the whole row it got `w + 0 f`, which is `w` to
+    /// the bit while `f` is finite (and `w` is not `-0.0`): the two differ only when `f` is
+    /// not finite, i.e. after a divergence.
     #[inline(always)]
     fn modified_any(&mut self, cmac: &mut Cmac, active: &ActiveCells, args: &Args<'_>) {
-        match self.outputs {
-            1 => self.modified::<1>(cmac, active, args),
-            2 => self.modified::<2>(cmac, active, args),
-            3 => self.modified::<3>(cmac, active, args),
-            4 => self.modified::<4>(cmac, active, args),
-            6 => self.modified::<6>(cmac, active, args),
-            _ => self.modified::<0>(cmac, active, args),
-        }
-    }
-
-    /// The update of [`Self::update`] after its checks, for `K` outputs (`K = 0`: any number,
-    /// read from the learner).
-    #[inline(always)]
-    fn modified<const K: usize>(&mut self, cmac: &mut Cmac, active: &ActiveCells, args: &Args<'_>) {
-        let (h, learn) = (args.h, args.learn);
         let slot = self.next_slot();
         if self.robust.in_deadzone(args.norm) {
             // Deadzone: f_k = 0, and no weight changes at this sample (any rule).
@@ -305,44 +295,87 @@ impl Learner {
             self.push(slot);
             return;
         }
+        let span = learning_span(args.learn);
         // The delta rule uses only f_k: each row is updated as soon as its f is known
-        // (`direct`), in the order the ring would apply them, so the same bits.
+        // (`direct`), in the order the ring would apply them, so the same bits; f is needed
+        // on the span only. An integrated rule stores f for later samples, whose masks may
+        // differ (anti-windup), so it samples the whole row.
         let direct = self.rule == UpdateRule::Delta;
-        if direct {
-            self.set_step(1.0, learn);
+        let cols = if direct {
+            self.set_step(1.0, args.learn);
+            span.unwrap_or((0, 0))
+        } else {
+            (0, self.outputs)
+        };
+        match cols.1 - cols.0 {
+            1 => self.sample::<1>(cmac, active, args, slot, direct, cols),
+            2 => self.sample::<2>(cmac, active, args, slot, direct, cols),
+            3 => self.sample::<3>(cmac, active, args, slot, direct, cols),
+            4 => self.sample::<4>(cmac, active, args, slot, direct, cols),
+            6 => self.sample::<6>(cmac, active, args, slot, direct, cols),
+            _ => self.sample::<0>(cmac, active, args, slot, direct, cols),
         }
-        self.sample::<K>(cmac, active, args, slot, direct);
         self.push(slot);
+        // No output learns: no weight moves (the sample is kept all the same).
+        let Some(span) = span else {
+            return;
+        };
+        match span.1 - span.0 {
+            1 => self.apply::<1>(cmac, args, direct, span),
+            2 => self.apply::<2>(cmac, args, direct, span),
+            3 => self.apply::<3>(cmac, args, direct, span),
+            4 => self.apply::<4>(cmac, args, direct, span),
+            6 => self.apply::<6>(cmac, args, direct, span),
+            _ => self.apply::<0>(cmac, args, direct, span),
+        }
+    }
+
+    /// After [`Self::sample`] and [`Self::push`], on the columns `lo..hi` of every row, `N` of
+    /// them (`N = 0`: any number): an integrated rule adds the stored samples' `h beta_j f`
+    /// with the current mask's steps (the delta rule added `f_k` while sampling), then the
+    /// projection clamps the rows this step moved.
+    #[inline(always)]
+    fn apply<const N: usize>(
+        &mut self,
+        cmac: &mut Cmac,
+        args: &Args<'_>,
+        direct: bool,
+        (lo, hi): (usize, usize),
+    ) {
+        let (k, width) = (self.outputs, if N > 0 { N } else { hi - lo });
+        debug_assert_eq!(lo + width, hi);
         let (coefficients, scale): (&[f64], f64) = if direct {
             (&[1.0], 1.0)
         } else {
-            (self.rule.coefficients(self.count), h)
+            (self.rule.coefficients(self.count), args.h)
         };
-        let k = if K == 0 { self.outputs } else { K };
         let n_ring = self.ring.len();
         let w = cmac.weights_mut();
         if !direct {
             for (back, &beta) in coefficients.iter().enumerate() {
-                self.set_step(scale * beta, learn);
+                self.set_step(scale * beta, args.learn);
                 let s = &self.ring[(self.head + n_ring - back) % n_ring];
-                let step = &self.step[..k];
+                let step = &self.step[lo..][..width];
                 for (&cell, f) in s.cells[..s.len].iter().zip(s.f.chunks_exact(k)) {
-                    add_product::<K>(&mut w[cell as usize * k..][..k], step, f);
+                    let row = &mut w[cell as usize * k + lo..][..width];
+                    add_product::<N>(row, step, &f[lo..][..width]);
                 }
             }
         }
         if let Some(bound) = self.robust.bound() {
-            // Projection onto |w| <= w_max of every weight this step moved; a weight that does
-            // not learn has infinite bounds (it keeps its value), so the rows need no branch.
-            let (lo, hi) = self.row[..2 * k].split_at_mut(k);
-            for ((l, h), &on) in lo.iter_mut().zip(hi.iter_mut()).zip(learn) {
+            // Projection onto |w| <= w_max of every weight this step moved; a weight of the span
+            // that does not learn has infinite bounds (it keeps its value), so the rows need no
+            // branch (outside the span they would be infinite too: skipping it is exact).
+            let (lower, upper) = self.row[..2 * width].split_at_mut(width);
+            let learn = &args.learn[lo..][..width];
+            for ((l, u), &on) in lower.iter_mut().zip(upper.iter_mut()).zip(learn) {
                 let b = if on { bound } else { f64::INFINITY };
-                (*l, *h) = (-b, b);
+                (*l, *u) = (-b, b);
             }
             for back in 0..coefficients.len() {
                 let s = &self.ring[(self.head + n_ring - back) % n_ring];
                 for &cell in &s.cells[..s.len] {
-                    project::<K>(&mut w[cell as usize * k..][..k], lo, hi);
+                    project::<N>(&mut w[cell as usize * k + lo..][..width], lower, upper);
                 }
             }
         }
@@ -369,22 +402,26 @@ impl Learner {
         self.count = (self.count + 1).min(self.ring.len());
     }
 
-    /// Samples `f_k = gamma_k (phi_k zeta_k - leak w_k - s dJ_k/dw)` into ring slot `slot`,
-    /// from the weights `w_k` before the update; `direct`: also adds `step f` to each row as
-    /// soon as its `f` is known (every `f` still comes from `w_k`: the distinct active cells
-    /// first, each read before it moves, then the output smoothing terms, which do not read
-    /// `w`). `gamma_k` is `gamma` divided by a normalisation ([`Robust::rate`]) and, with
-    /// credit assignment, scaled per cell by its share (then the cells' visits are counted).
+    /// Samples `f_k = gamma_k (phi_k zeta_k - leak w_k - s dJ_k/dw)` on the columns `lo..hi`,
+    /// `N` of them (`N = 0`: any number), into ring slot `slot`, from the weights `w_k` before
+    /// the update; `direct`: also adds `step f` to each row as soon as its `f` is known (every
+    /// `f` still comes from `w_k`: the distinct active cells first, each read before it moves,
+    /// then the output smoothing terms, which do not read `w`), and `f` is not stored, else
+    /// the columns are the whole row. `gamma_k` is `gamma` divided by a normalisation
+    /// ([`Robust::rate`]) and, with credit assignment, scaled per cell by its share (then the
+    /// cells' visits are counted, whatever the columns).
     #[inline(always)]
-    fn sample<const K: usize>(
+    fn sample<const N: usize>(
         &mut self,
         cmac: &mut Cmac,
         active: &ActiveCells,
         args: &Args<'_>,
         slot: usize,
         direct: bool,
+        (lo, hi): (usize, usize),
     ) {
-        let k = if K == 0 { self.outputs } else { K };
+        let (k, width) = (self.outputs, if N > 0 { N } else { hi - lo });
+        debug_assert!(lo + width == hi && (direct || width == k));
         let c = cmac.basis_value();
         let phi2 = if self.robust.has(Modification::Normalized) {
             // ||phi_k||^2 over the distinct active cells (a cell two layers hit: phi = 2c).
@@ -412,25 +449,27 @@ impl Learner {
         let w = cmac.weights_mut();
         let cells = active.cells();
         let output_smoothing = self.robust.output_smoothing_gain();
-        let change = &mut self.change[..k];
+        let change = &mut self.change[..width];
         if output_smoothing.is_some() && self.has_previous {
             // y_k - y_{k-1} over the layers that moved (the others cancel), from w_k.
             change.fill(0.0);
             for (&now, &before) in cells.iter().zip(&self.previous) {
                 if now != before {
-                    let a = &w[now as usize * k..][..k];
-                    add_difference::<K>(change, a, &w[before as usize * k..][..k]);
+                    let a = &w[now as usize * k + lo..][..width];
+                    add_difference::<N>(change, a, &w[before as usize * k + lo..][..width]);
                 }
             }
         }
         let s = &mut self.ring[slot];
-        let (zeta, step) = (&args.zeta[..k], &self.step[..k]);
+        let (zeta, step) = (&args.zeta[lo..][..width], &self.step[lo..][..width]);
         let (scratch, rest) = self.row.split_at_mut(k);
         let mut n = 0;
         // The one-pass rows when nothing varies per cell (credit assignment does: the loop).
-        if direct && smooth.is_none() && credit.is_none() && K > 0 {
-            n = delta_in_place::<K>(
+        if direct && smooth.is_none() && credit.is_none() && N > 0 {
+            n = delta_in_place::<N>(
                 w,
+                k,
+                lo,
                 cells,
                 active.multiplicity(),
                 c,
@@ -444,12 +483,12 @@ impl Learner {
             let layers = cells.iter().zip(active.multiplicity()).enumerate();
             for (l, (&cell, &p)) in layers.filter(|(_, (_, &p))| p > 0) {
                 let phi = f64::from(p) * c;
-                let row = &w[cell as usize * k..][..k];
+                let row = &w[cell as usize * k + lo..][..width];
                 s.cells[n] = cell;
                 let fk = if direct {
-                    &mut scratch[..]
+                    &mut scratch[..width]
                 } else {
-                    &mut s.f[n * k..][..k]
+                    &mut s.f[n * k + lo..][..width]
                 };
                 // Each distinct cell once: its share from its visits so far, then one more.
                 let gamma = match credit {
@@ -462,16 +501,16 @@ impl Learner {
                     None => gamma,
                 };
                 match smooth {
-                    None => integrand::<K>(fk, gamma, phi, zeta, leak, row),
+                    None => integrand::<N>(fk, gamma, phi, zeta, leak, row),
                     Some((grad, gain)) => {
-                        let g = &grad[l * k..][..k];
-                        for j in 0..k {
+                        let g = &grad[l * k + lo..][..width];
+                        for j in 0..width {
                             fk[j] = gamma * (phi * zeta[j] - leak * row[j] - gain * g[j]);
                         }
                     }
                 }
                 if direct {
-                    add_product::<K>(&mut w[cell as usize * k..][..k], step, fk);
+                    add_product::<N>(&mut w[cell as usize * k + lo..][..width], step, fk);
                 }
                 n += 1;
             }
@@ -481,8 +520,9 @@ impl Learner {
                 // -gamma s dJ/dw: -gamma s c (y_k - y_{k-1}) on an entered cell, + on a left one.
                 let push = gamma * gain * c * c;
                 let (entered, left) = rest.split_at_mut(k);
-                scaled::<K>(entered, -push, change);
-                scaled::<K>(left, push, change);
+                let (entered, left) = (&mut entered[..width], &mut left[..width]);
+                scaled::<N>(entered, -push, change);
+                scaled::<N>(left, push, change);
                 for (&now, &before) in cells.iter().zip(&self.previous) {
                     if now == before {
                         continue;
@@ -490,9 +530,10 @@ impl Learner {
                     for (cell, f) in [(now, &*entered), (before, &*left)] {
                         s.cells[n] = cell;
                         if direct {
-                            add_product::<K>(&mut w[cell as usize * k..][..k], step, f);
+                            let row = &mut w[cell as usize * k + lo..][..width];
+                            add_product::<N>(row, step, f);
                         } else {
-                            s.f[n * k..][..k].copy_from_slice(f);
+                            s.f[n * k + lo..][..width].copy_from_slice(f);
                         }
                         n += 1;
                     }
@@ -528,14 +569,17 @@ fn check_saturation(saturation: &[f64], outputs: usize) -> Result<()> {
     Ok(())
 }
 
-/// The delta rule's rows without a weight smoother, each row read and moved in one pass:
+/// The delta rule's rows without a weight smoother, on the `N` columns from `lo` of rows of
+/// stride `k` (`zeta`, `step`: those columns'), each row read and moved in one pass:
 /// `f = gamma (phi zeta - leak w)` ([`integrand`]), then `w += step f` ([`add_product`]), the
 /// same operations in the same order, so the same bits; the distinct cells go to the ring
 /// slot. Returns their count.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn delta_in_place<const K: usize>(
+fn delta_in_place<const N: usize>(
     w: &mut [f64],
+    k: usize,
+    lo: usize,
     cells: &[u32],
     mult: &[u32],
     c: f64,
@@ -545,18 +589,19 @@ fn delta_in_place<const K: usize>(
     step: &[f64],
     slot: &mut Sample,
 ) -> usize {
-    let (Ok(z), Ok(st)) = (<&[f64; K]>::try_from(zeta), <&[f64; K]>::try_from(step)) else {
-        unreachable!("zeta and step hold K outputs");
+    let (Ok(z), Ok(st)) = (<&[f64; N]>::try_from(zeta), <&[f64; N]>::try_from(step)) else {
+        unreachable!("zeta and step hold N columns");
     };
-    let (rows, _) = w.as_chunks_mut::<K>();
     let mut n = 0;
     for (&cell, &p) in cells.iter().zip(mult) {
         if p == 0 {
             continue;
         }
         let phi = f64::from(p) * c;
-        let row = &mut rows[cell as usize];
-        for j in 0..K {
+        let Some(row) = w[cell as usize * k + lo..].first_chunk_mut::<N>() else {
+            unreachable!("the span lies inside the row");
+        };
+        for j in 0..N {
             let f = gamma * (phi * z[j] - leak * row[j]);
             row[j] += st[j] * f;
         }
@@ -566,19 +611,19 @@ fn delta_in_place<const K: usize>(
     n
 }
 
-// The row loops: on arrays of `K` outputs (`K > 0`, so they unroll and vectorise), else on
+// The row loops: on arrays of `N` columns (`N > 0`, so they unroll and vectorise), else on
 // slices of any length.
 
 /// `row += step * f`, elementwise.
 #[inline(always)]
-fn add_product<const K: usize>(row: &mut [f64], step: &[f64], f: &[f64]) {
-    if K > 0 {
+fn add_product<const N: usize>(row: &mut [f64], step: &[f64], f: &[f64]) {
+    if N > 0 {
         if let (Some(r), Some(s), Some(f)) = (
-            row.first_chunk_mut::<K>(),
-            step.first_chunk::<K>(),
-            f.first_chunk::<K>(),
+            row.first_chunk_mut::<N>(),
+            step.first_chunk::<N>(),
+            f.first_chunk::<N>(),
         ) {
-            for j in 0..K {
+            for j in 0..N {
                 r[j] += s[j] * f[j];
             }
         }
@@ -591,7 +636,7 @@ fn add_product<const K: usize>(row: &mut [f64], step: &[f64], f: &[f64]) {
 
 /// `f = gamma (phi zeta - leak w)`, elementwise.
 #[inline(always)]
-fn integrand<const K: usize>(
+fn integrand<const N: usize>(
     f: &mut [f64],
     gamma: f64,
     phi: f64,
@@ -599,13 +644,13 @@ fn integrand<const K: usize>(
     leak: f64,
     w: &[f64],
 ) {
-    if K > 0 {
+    if N > 0 {
         if let (Some(f), Some(z), Some(w)) = (
-            f.first_chunk_mut::<K>(),
-            zeta.first_chunk::<K>(),
-            w.first_chunk::<K>(),
+            f.first_chunk_mut::<N>(),
+            zeta.first_chunk::<N>(),
+            w.first_chunk::<N>(),
         ) {
-            for j in 0..K {
+            for j in 0..N {
                 f[j] = gamma * (phi * z[j] - leak * w[j]);
             }
         }
@@ -618,14 +663,14 @@ fn integrand<const K: usize>(
 
 /// `change += a - b`, elementwise.
 #[inline(always)]
-fn add_difference<const K: usize>(change: &mut [f64], a: &[f64], b: &[f64]) {
-    if K > 0 {
+fn add_difference<const N: usize>(change: &mut [f64], a: &[f64], b: &[f64]) {
+    if N > 0 {
         if let (Some(d), Some(a), Some(b)) = (
-            change.first_chunk_mut::<K>(),
-            a.first_chunk::<K>(),
-            b.first_chunk::<K>(),
+            change.first_chunk_mut::<N>(),
+            a.first_chunk::<N>(),
+            b.first_chunk::<N>(),
         ) {
-            for j in 0..K {
+            for j in 0..N {
                 d[j] += a[j] - b[j];
             }
         }
@@ -638,7 +683,7 @@ fn add_difference<const K: usize>(change: &mut [f64], a: &[f64], b: &[f64]) {
 
 /// `row` clamped to `[lo, hi]` elementwise, as `f64::clamp` does it (a NaN stays NaN).
 #[inline(always)]
-fn project<const K: usize>(row: &mut [f64], lo: &[f64], hi: &[f64]) {
+fn project<const N: usize>(row: &mut [f64], lo: &[f64], hi: &[f64]) {
     #[inline(always)]
     fn one(x: f64, lo: f64, hi: f64) -> f64 {
         let x = if x < lo { lo } else { x };
@@ -648,13 +693,13 @@ fn project<const K: usize>(row: &mut [f64], lo: &[f64], hi: &[f64]) {
             x
         }
     }
-    if K > 0 {
+    if N > 0 {
         if let (Some(r), Some(l), Some(h)) = (
-            row.first_chunk_mut::<K>(),
-            lo.first_chunk::<K>(),
-            hi.first_chunk::<K>(),
+            row.first_chunk_mut::<N>(),
+            lo.first_chunk::<N>(),
+            hi.first_chunk::<N>(),
         ) {
-            for j in 0..K {
+            for j in 0..N {
                 r[j] = one(r[j], l[j], h[j]);
             }
         }
@@ -667,10 +712,10 @@ fn project<const K: usize>(row: &mut [f64], lo: &[f64], hi: &[f64]) {
 
 /// `f = sign d`, elementwise.
 #[inline(always)]
-fn scaled<const K: usize>(f: &mut [f64], sign: f64, d: &[f64]) {
-    if K > 0 {
-        if let (Some(f), Some(d)) = (f.first_chunk_mut::<K>(), d.first_chunk::<K>()) {
-            for j in 0..K {
+fn scaled<const N: usize>(f: &mut [f64], sign: f64, d: &[f64]) {
+    if N > 0 {
+        if let (Some(f), Some(d)) = (f.first_chunk_mut::<N>(), d.first_chunk::<N>()) {
+            for j in 0..N {
                 f[j] = sign * d[j];
             }
         }

@@ -391,3 +391,309 @@ fn saturation_signs_are_checked_with_the_field_named() {
         }
     }
 }
+
+/// A small deterministic generator for the span tests.
+struct Lcg(u64);
+impl Lcg {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// A network with `k` outputs and collisions (29 cells for 16 layers), 2 inputs.
+fn sized(k: usize) -> Cmac {
+    let cfg = CmacConfig {
+        outputs: k,
+        layers: 16,
+        memory: 29,
+        ..CmacConfig::paper(vec![0.0; 2], vec![1.0; 2])
+    };
+    Cmac::new(cfg).unwrap()
+}
+
+/// The learner as it was before the row loops worked on the learning outputs' span, written
+/// out plainly: `f` on the whole row of every sample, and every weight of every row the update
+/// touches gets `w + step f` (step 0 for an output that does not learn) and the projection
+/// with infinite bounds for it. Not for the delta rule with sigma (that is
+/// [`Cmac::delta_update`]).
+struct WholeRow {
+    rule: UpdateRule,
+    robust: Robust,
+    /// The stored samples, newest first: support and `f` (cell-major).
+    ring: Vec<(Vec<u32>, Vec<f64>)>,
+    previous: Option<Vec<u32>>,
+    visits: Vec<u32>,
+    smoother: Option<Smoother>,
+}
+
+impl WholeRow {
+    fn new(rule: UpdateRule, robust: Robust, c: &Cmac) -> WholeRow {
+        WholeRow {
+            rule,
+            robust,
+            ring: Vec::new(),
+            previous: None,
+            visits: vec![0; if robust.credit() { c.memory() } else { 0 }],
+            smoother: robust.smoothing_gain().map(|_| Smoother::new(c)),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn update(
+        &mut self,
+        c: &mut Cmac,
+        a: &ActiveCells,
+        zeta: &[f64],
+        gamma: f64,
+        nu: f64,
+        h: f64,
+        learn: &[bool],
+        saturation: Option<&[f64]>,
+    ) {
+        let (k, r) = (c.outputs(), self.robust);
+        let learn: Vec<bool> = match saturation {
+            Some(s) if r.has(Modification::AntiWindup) => (0..k)
+                .map(|j| learn[j] && !r.suspends(s[j], zeta[j]))
+                .collect(),
+            _ => learn.to_vec(),
+        };
+        let norm = zeta.iter().map(|z| z * z).sum::<f64>().sqrt();
+        let direct = self.rule == UpdateRule::Delta;
+        let room = self.rule.samples().max(1);
+        if r.in_deadzone(norm) {
+            self.ring.insert(0, (Vec::new(), Vec::new()));
+            self.ring.truncate(room);
+            return;
+        }
+        let (cells, mult, cb) = (a.cells(), a.multiplicity(), c.basis_value());
+        let phi2 = if r.has(Modification::Normalized) {
+            f64::from(mult.iter().map(|&p| p * p).sum::<u32>()) * cb * cb
+        } else {
+            0.0
+        };
+        let gamma = r.rate(gamma, phi2, norm);
+        let leak = r.leakage(nu, norm);
+        let credit = (!self.visits.is_empty()).then(|| {
+            let sum: f64 = (0..cells.len())
+                .filter(|&l| mult[l] > 0)
+                .map(|l| f64::from(mult[l]) / (f64::from(self.visits[cells[l] as usize]) + 1.0))
+                .sum();
+            c.layers() as f64 / sum
+        });
+        let grad = self.smoother.as_mut().map(|s| s.gradient(c, a).to_vec());
+        let one: Vec<f64> = learn.iter().map(|&on| if on { 1.0 } else { 0.0 }).collect();
+        let mut w = c.weights().to_vec();
+        let mut change = vec![0.0; k];
+        if let (Some(_), Some(prev)) = (r.output_smoothing_gain(), &self.previous) {
+            for (&now, &before) in cells.iter().zip(prev) {
+                if now != before {
+                    for (j, d) in change.iter_mut().enumerate() {
+                        *d += w[now as usize * k + j] - w[before as usize * k + j];
+                    }
+                }
+            }
+        }
+        let (mut support, mut fs) = (Vec::new(), Vec::new());
+        for l in (0..cells.len()).filter(|&l| mult[l] > 0) {
+            let (cell, phi) = (cells[l] as usize, f64::from(mult[l]) * cb);
+            let g = match credit {
+                Some(scale) => {
+                    let v = &mut self.visits[cell];
+                    let share = gamma * scale / (f64::from(*v) + 1.0);
+                    *v = v.saturating_add(1);
+                    share
+                }
+                None => gamma,
+            };
+            let f: Vec<f64> = (0..k)
+                .map(|j| {
+                    let wj = w[cell * k + j];
+                    match &grad {
+                        None => g * (phi * zeta[j] - leak * wj),
+                        Some(d) => g * (phi * zeta[j] - leak * wj - r.smoothing * d[l * k + j]),
+                    }
+                })
+                .collect();
+            if direct {
+                for j in 0..k {
+                    w[cell * k + j] += one[j] * f[j];
+                }
+            }
+            support.push(cells[l]);
+            fs.extend(f);
+        }
+        if let Some(gain) = r.output_smoothing_gain() {
+            if let Some(prev) = &self.previous {
+                let push = gamma * gain * cb * cb;
+                let entered: Vec<f64> = change.iter().map(|&d| -push * d).collect();
+                let left: Vec<f64> = change.iter().map(|&d| push * d).collect();
+                for (&now, &before) in cells.iter().zip(prev) {
+                    if now == before {
+                        continue;
+                    }
+                    for (cell, f) in [(now, &entered), (before, &left)] {
+                        if direct {
+                            for j in 0..k {
+                                w[cell as usize * k + j] += one[j] * f[j];
+                            }
+                        }
+                        support.push(cell);
+                        fs.extend(f);
+                    }
+                }
+            }
+            self.previous = Some(cells.to_vec());
+        }
+        self.ring.insert(0, (support, fs));
+        self.ring.truncate(room);
+        let coefficients: &[f64] = if direct {
+            &[1.0]
+        } else {
+            self.rule.coefficients(self.ring.len())
+        };
+        if !direct {
+            for (&beta, (support, fs)) in coefficients.iter().zip(&self.ring) {
+                for (i, &cell) in support.iter().enumerate() {
+                    for j in 0..k {
+                        let step = if learn[j] { h * beta } else { 0.0 };
+                        w[cell as usize * k + j] += step * fs[i * k + j];
+                    }
+                }
+            }
+        }
+        if let Some(bound) = r.bound() {
+            for (support, _) in &self.ring[..coefficients.len()] {
+                for &cell in support {
+                    for j in 0..k {
+                        let b = if learn[j] { bound } else { f64::INFINITY };
+                        let x = &mut w[cell as usize * k + j];
+                        *x = x.clamp(-b, b);
+                    }
+                }
+            }
+        }
+        c.set_weights(&w).unwrap();
+    }
+}
+
+/// The robust modifications the span tests run: the `robust` variant's (with and without
+/// anti-windup) and each modification that changes the row loops.
+fn span_cases() -> Vec<Robust> {
+    let os = "output_smoothing+projection+error_normalized";
+    [
+        (os.to_string(), 0.0),
+        (format!("{os}+anti_windup"), 0.0),
+        ("sigma".to_string(), 0.0),
+        ("e_mod".to_string(), 0.0),
+        ("deadzone".to_string(), 0.9),
+        ("projection".to_string(), 0.0),
+        ("smoothing+normalized".to_string(), 0.0),
+        ("credit+output_smoothing+projection".to_string(), 0.0),
+    ]
+    .into_iter()
+    .map(|(names, deadzone)| Robust::from_names(&names, deadzone, 0.25, 2.0, 0.1).unwrap())
+    .collect()
+}
+
+/// Runs a learner and [`WholeRow`] side by side on copies of one network for `steps` samples
+/// and checks the weights bit for bit after each; `mask(t)` is the learn mask at sample `t`.
+/// Returns how many samples changed some weight.
+fn span_matches_whole_row(
+    k: usize,
+    rule: UpdateRule,
+    robust: Robust,
+    rng: &mut Lcg,
+    steps: usize,
+    mask: &mut dyn FnMut(usize, &mut Lcg) -> Vec<bool>,
+) -> usize {
+    let (mut c, mut d) = (sized(k), sized(k));
+    let w0: Vec<f64> = (0..c.weights().len())
+        .map(|_| 0.6 * rng.uniform() - 0.3)
+        .collect();
+    c.set_weights(&w0).unwrap();
+    d.set_weights(&w0).unwrap();
+    let mut a = c.active_cells();
+    let mut learner = Learner::with_robust(rule, robust, &c).unwrap();
+    let mut reference = WholeRow::new(rule, robust, &d);
+    let (gamma, nu, h) = (0.3, 0.2, 0.05);
+    let mut moved = 0;
+    for t in 0..steps {
+        let x = [rng.uniform(), rng.uniform()];
+        c.index(&x, &mut a).unwrap();
+        let zeta: Vec<f64> = (0..k).map(|_| 2.4 * rng.uniform() - 1.2).collect();
+        let sat: Vec<f64> = (0..k)
+            .map(|_| (3.0 * rng.uniform()).floor() - 1.0)
+            .collect();
+        let learn = mask(t, rng);
+        let before = c.weights().to_vec();
+        learner
+            .update_saturated(&mut c, &a, &zeta, gamma, nu, h, &learn, Some(&sat))
+            .unwrap();
+        reference.update(&mut d, &a, &zeta, gamma, nu, h, &learn, Some(&sat));
+        for (i, (p, q)) in c.weights().iter().zip(d.weights()).enumerate() {
+            assert_eq!(
+                p.to_bits(),
+                q.to_bits(),
+                "{rule:?} {} k {k} sample {t} learn {learn:?} weight {i}",
+                robust.name()
+            );
+        }
+        moved += usize::from(c.weights() != &before[..]);
+    }
+    assert_eq!(
+        learner.stored_samples(),
+        reference.ring.len() * usize::from(rule != UpdateRule::Delta)
+    );
+    moved
+}
+
+#[test]
+fn the_span_gives_the_whole_row_bits_for_every_mask_rule_and_modification() {
+    let mut rng = Lcg(7);
+    for k in [3, 5, 6, 7] {
+        // Every mask: contiguous spans, spans with a gap, single outputs, all, none.
+        for bits in 0..1u32 << k {
+            let learn: Vec<bool> = (0..k).map(|j| bits >> j & 1 == 1).collect();
+            for rule in UpdateRule::ALL {
+                for robust in span_cases() {
+                    if rule == UpdateRule::Delta && robust.is_sigma() {
+                        continue; // Cmac::delta_update, checked in crate::cmac
+                    }
+                    let moved =
+                        span_matches_whole_row(k, rule, robust, &mut rng, 6, &mut |_, _| {
+                            learn.clone()
+                        });
+                    // Nothing learns: nothing moves. Something learns: the weights move.
+                    assert_eq!(moved == 0, bits == 0, "{rule:?} {} {bits:b}", robust.name());
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_stored_sample_covers_the_outputs_a_later_mask_steps() {
+    // An integrated rule applies past samples' f with the current mask: with the mask drawn
+    // anew at each sample (and anti-windup gating it further), a column that did not learn
+    // when f was sampled learns when f is applied, so f must have been sampled there too.
+    let mut rng = Lcg(8);
+    let robust = span_cases()[1];
+    assert!(robust.has(Modification::AntiWindup));
+    for rule in UpdateRule::ALL {
+        let k = 6;
+        // The robust variant's mask, gated per sample by the saturation.
+        let paper = [false, false, false, false, true, true];
+        let moved =
+            span_matches_whole_row(k, rule, robust, &mut rng, 40, &mut |_, _| paper.to_vec());
+        assert!(moved > 10, "{rule:?}: {moved}");
+        // Masks drawn anew: every span, gaps, none.
+        let moved = span_matches_whole_row(k, rule, robust, &mut rng, 60, &mut |_, rng| {
+            (0..k).map(|_| rng.uniform() < 0.4).collect()
+        });
+        assert!(moved > 20, "{rule:?}: {moved}");
+    }
+}
