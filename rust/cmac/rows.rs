@@ -49,10 +49,10 @@ fn sum_rows_body(w: &[f64], k: usize, cells: &[u32], c: f64, out: &mut [f64]) {
     }
 }
 
-/// Whether every cell is a row of `rows`, so the loops below index without a check per row.
-/// One pass of lane-wise maxima over 16 cells at a time (it vectorises; a plain fold does not).
+/// Whether every cell is a row of `rows`, so the row loops (here and in [`crate::learn`]) index
+/// without a check per row. One pass of lane-wise maxima over 16 cells at a time (it vectorises; a plain fold does not).
 #[inline(always)]
-fn in_range(cells: &[u32], rows: usize) -> bool {
+pub(crate) fn in_range(cells: &[u32], rows: usize) -> bool {
     let (blocks, rest) = cells.as_chunks::<16>();
     let mut top = [0u32; 16];
     for block in blocks {

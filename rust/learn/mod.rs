@@ -21,7 +21,7 @@ pub use robust::{Modification, Robust};
 pub use rule::UpdateRule;
 pub use smoothing::Smoother;
 
-use crate::cmac::{learning_span, ActiveCells, Cmac};
+use crate::cmac::{in_range, learning_span, ActiveCells, Cmac};
 use crate::error::{require_positive, Error, Result};
 
 /// The entry of `all` whose `name` is `given` (case-insensitive; `-` and `_` alike; `aliases`
@@ -355,11 +355,10 @@ impl Learner {
             for (back, &beta) in coefficients.iter().enumerate() {
                 self.set_step(scale * beta, args.learn);
                 let s = &self.ring[(self.head + n_ring - back) % n_ring];
-                let step = &self.step[lo..][..width];
-                for (&cell, f) in s.cells[..s.len].iter().zip(s.f.chunks_exact(k)) {
-                    let row = &mut w[cell as usize * k + lo..][..width];
-                    add_product::<N>(row, step, &f[lo..][..width]);
-                }
+                let (step, f) = (&self.step[lo..][..width], &s.f[..s.len * k]);
+                for_each_row(w, k, (lo, width), &s.cells[..s.len], |i, _, row| {
+                    add_product::<N>(row, step, &f[i * k + lo..][..width]);
+                });
             }
         }
         if let Some(bound) = self.robust.bound() {
@@ -374,9 +373,9 @@ impl Learner {
             }
             for back in 0..coefficients.len() {
                 let s = &self.ring[(self.head + n_ring - back) % n_ring];
-                for &cell in &s.cells[..s.len] {
-                    project::<N>(&mut w[cell as usize * k + lo..][..width], lower, upper);
-                }
+                for_each_row(w, k, (lo, width), &s.cells[..s.len], |_, _, row| {
+                    project::<N>(row, lower, upper);
+                });
             }
         }
     }
@@ -480,10 +479,13 @@ impl Learner {
                 s,
             );
         } else {
-            let layers = cells.iter().zip(active.multiplicity()).enumerate();
-            for (l, (&cell, &p)) in layers.filter(|(_, (_, &p))| p > 0) {
+            let mult = &active.multiplicity()[..cells.len()];
+            for_each_row(w, k, (lo, width), cells, |l, cell, row| {
+                let p = mult[l];
+                if p == 0 {
+                    return;
+                }
                 let phi = f64::from(p) * c;
-                let row = &w[cell as usize * k + lo..][..width];
                 s.cells[n] = cell;
                 let fk = if direct {
                     &mut scratch[..width]
@@ -510,10 +512,10 @@ impl Learner {
                     }
                 }
                 if direct {
-                    add_product::<N>(&mut w[cell as usize * k + lo..][..width], step, fk);
+                    add_product::<N>(row, step, fk);
                 }
                 n += 1;
-            }
+            });
         }
         if let Some(gain) = output_smoothing {
             if self.has_previous {
@@ -523,20 +525,25 @@ impl Learner {
                 let (entered, left) = (&mut entered[..width], &mut left[..width]);
                 scaled::<N>(entered, -push, change);
                 scaled::<N>(left, push, change);
+                let start = n;
                 for (&now, &before) in cells.iter().zip(&self.previous) {
                     if now == before {
                         continue;
                     }
                     for (cell, f) in [(now, &*entered), (before, &*left)] {
                         s.cells[n] = cell;
-                        if direct {
-                            let row = &mut w[cell as usize * k + lo..][..width];
-                            add_product::<N>(row, step, f);
-                        } else {
+                        if !direct {
                             s.f[n * k + lo..][..width].copy_from_slice(f);
                         }
                         n += 1;
                     }
+                }
+                if direct {
+                    // Entered and left cells alternate.
+                    for_each_row(w, k, (lo, width), &s.cells[start..n], |i, _, row| {
+                        let f = if i % 2 == 0 { &*entered } else { &*left };
+                        add_product::<N>(row, step, f);
+                    });
                 }
             }
             self.previous.copy_from_slice(cells);
@@ -592,23 +599,50 @@ fn delta_in_place<const N: usize>(
     let (Ok(z), Ok(st)) = (<&[f64; N]>::try_from(zeta), <&[f64; N]>::try_from(step)) else {
         unreachable!("zeta and step hold N columns");
     };
+    let mult = &mult[..cells.len()];
     let mut n = 0;
-    for (&cell, &p) in cells.iter().zip(mult) {
+    for_each_row(w, k, (lo, N), cells, |l, cell, row| {
+        let (p, Some(row)) = (mult[l], row.first_chunk_mut::<N>()) else {
+            unreachable!("the row holds N columns");
+        };
         if p == 0 {
-            continue;
+            return;
         }
         let phi = f64::from(p) * c;
-        let Some(row) = w[cell as usize * k + lo..].first_chunk_mut::<N>() else {
-            unreachable!("the span lies inside the row");
-        };
         for j in 0..N {
             let f = gamma * (phi * z[j] - leak * row[j]);
             row[j] += st[j] * f;
         }
         slot.cells[n] = cell;
         n += 1;
-    }
+    });
     n
+}
+
+/// Calls `each(i, cells[i], row)` for every `i` with the columns `lo..lo + width` of row
+/// `cells[i]` of `w` (stride `k`), after one check that every cell is a row of `w` (a
+/// vectorised pass, [`in_range`]) in place of a bounds check per row. A cell may repeat: each
+/// row is borrowed for its call only.
+#[inline(always)]
+fn for_each_row(
+    w: &mut [f64],
+    k: usize,
+    (lo, width): (usize, usize),
+    cells: &[u32],
+    mut each: impl FnMut(usize, u32, &mut [f64]),
+) {
+    assert!(
+        lo + width <= k && in_range(cells, w.len() / k),
+        "cells outside the memory"
+    );
+    let base = w.as_mut_ptr();
+    for (i, &cell) in cells.iter().enumerate() {
+        // SAFETY: cell < w.len() / k and lo + width <= k (asserted above), so the columns lie
+        // inside `w`, which stays borrowed here: this row is the only live reference into it.
+        let row =
+            unsafe { std::slice::from_raw_parts_mut(base.add(cell as usize * k + lo), width) };
+        each(i, cell, row);
+    }
 }
 
 // The row loops: on arrays of `N` columns (`N > 0`, so they unroll and vectorise), else on
