@@ -36,6 +36,8 @@ pub mod plant;
 pub mod sensors;
 pub mod sim;
 pub mod stability;
+#[cfg(test)]
+mod testutil;
 pub mod trajectory;
 
 #[cfg(feature = "capi")]

@@ -53,7 +53,7 @@ pub trait Trajectory {
 ///
 /// With `w_i = 2 pi / P_i` and `s = sin(w_i t + phase_i)`, `c = cos(w_i t + phase_i)`, the
 /// derivatives are `A w c`, `-A w^2 s`, `-A w^3 c`, `A w^4 s`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq)]
 pub struct Sinusoid {
     amplitude: Vector2<f64>,
     period: Vector2<f64>,
@@ -67,6 +67,20 @@ pub struct Sinusoid {
     /// Whether both joints share `w` and the phase (the paper's trajectory): then one
     /// `sin_cos` serves both (the same argument, so the same bits).
     shared_angle: bool,
+}
+
+/// The fields it was made from, without the cached ones: checkpoints fingerprint a run by its
+/// configuration's `Debug` text, so this text stays what it was before the caches existed.
+impl std::fmt::Debug for Sinusoid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sinusoid")
+            .field("amplitude", &self.amplitude)
+            .field("period", &self.period)
+            .field("phase", &self.phase)
+            .field("offset", &self.offset)
+            .field("omega", &self.omega)
+            .finish()
+    }
 }
 
 impl Sinusoid {

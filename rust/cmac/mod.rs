@@ -585,17 +585,7 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    /// A small deterministic generator for test inputs.
-    struct Lcg(u64);
-    impl Lcg {
-        fn uniform(&mut self) -> f64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::testutil::Lcg;
 
     fn paper(memory: usize, layers: usize) -> Cmac {
         let n = 14;

@@ -392,17 +392,7 @@ fn saturation_signs_are_checked_with_the_field_named() {
     }
 }
 
-/// A small deterministic generator for the span tests.
-struct Lcg(u64);
-impl Lcg {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+use crate::testutil::Lcg;
 
 /// A network with `k` outputs and collisions (29 cells for 16 layers), 2 inputs.
 fn sized(k: usize) -> Cmac {

@@ -85,7 +85,7 @@ impl FlexibleJointParams {
 /// The two-link flexible-joint arm, eqs. (51)-(52); a [`Plant<8>`] with torque on the rotors.
 /// Constant terms are precomputed so [`Plant::derivative`] costs one `sin_cos`, a closed-form
 /// 2x2 solve, and (only when Coulomb friction is on) two `tanh`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq)]
 pub struct FlexibleJointArm {
     params: FlexibleJointParams,
     inertia: LinkInertia,
@@ -93,6 +93,19 @@ pub struct FlexibleJointArm {
     has_spring_damping: bool,
     /// The rotors' friction curve, its constants formed once.
     rotor_curve: FrictionCurve,
+}
+
+/// The fields it was made from, without the cached ones: checkpoints fingerprint a run by its
+/// configuration's `Debug` text, so this text stays what it was before the caches existed.
+impl std::fmt::Debug for FlexibleJointArm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FlexibleJointArm")
+            .field("params", &self.params)
+            .field("inertia", &self.inertia)
+            .field("inv_rotor_inertia", &self.inv_rotor_inertia)
+            .field("has_spring_damping", &self.has_spring_damping)
+            .finish()
+    }
 }
 
 impl FlexibleJointArm {

@@ -66,12 +66,23 @@ impl RigidArmParams {
 }
 
 /// The two-link rigid arm of eq. (1); a [`Plant<4>`] with torque on the links.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq)]
 pub struct RigidArm {
     params: RigidArmParams,
     inertia: LinkInertia,
     /// The rotors' friction curve, its constants formed once.
     rotor_curve: FrictionCurve,
+}
+
+/// The fields it was made from, without the cached ones: checkpoints fingerprint a run by its
+/// configuration's `Debug` text, so this text stays what it was before the caches existed.
+impl std::fmt::Debug for RigidArm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RigidArm")
+            .field("params", &self.params)
+            .field("inertia", &self.inertia)
+            .finish()
+    }
 }
 
 impl RigidArm {

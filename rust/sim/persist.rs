@@ -312,6 +312,10 @@ mod tests {
             "spring_damping",
             "drive",
             "DriveParams",
+            // The caches formed from the configuration are not part of it.
+            "rotor_curve",
+            "factor",
+            "shared_angle",
         ] {
             assert!(!f.contains(later), "{later} in {f}");
         }
