@@ -25,6 +25,21 @@
 //! # Ok::<(), neuroadaptive::Error>(())
 //! ```
 
+/// `Debug` for a struct that caches values formed from its fields: the text names the listed
+/// fields only, as `#[derive(Debug)]` would without the caches. Checkpoints fingerprint a run
+/// by its configuration's `Debug` text, so a cache added later must not change it.
+macro_rules! debug_without_caches {
+    ($ty:ident { $($field:ident),* $(,)? }) => {
+        impl std::fmt::Debug for $ty {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.debug_struct(stringify!($ty))
+                    $(.field(stringify!($field), &self.$field))*
+                    .finish()
+            }
+        }
+    };
+}
+
 pub mod bench;
 pub mod cmac;
 pub mod control;

@@ -69,19 +69,13 @@ pub struct Sinusoid {
     shared_angle: bool,
 }
 
-/// The fields it was made from, without the cached ones: checkpoints fingerprint a run by its
-/// configuration's `Debug` text, so this text stays what it was before the caches existed.
-impl std::fmt::Debug for Sinusoid {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sinusoid")
-            .field("amplitude", &self.amplitude)
-            .field("period", &self.period)
-            .field("phase", &self.phase)
-            .field("offset", &self.offset)
-            .field("omega", &self.omega)
-            .finish()
-    }
-}
+debug_without_caches!(Sinusoid {
+    amplitude,
+    period,
+    phase,
+    offset,
+    omega
+});
 
 impl Sinusoid {
     /// The paper's trajectory (section 4.1): amplitudes 23 deg and 11.5 deg (stored in rad),

@@ -95,18 +95,12 @@ pub struct FlexibleJointArm {
     rotor_curve: FrictionCurve,
 }
 
-/// The fields it was made from, without the cached ones: checkpoints fingerprint a run by its
-/// configuration's `Debug` text, so this text stays what it was before the caches existed.
-impl std::fmt::Debug for FlexibleJointArm {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FlexibleJointArm")
-            .field("params", &self.params)
-            .field("inertia", &self.inertia)
-            .field("inv_rotor_inertia", &self.inv_rotor_inertia)
-            .field("has_spring_damping", &self.has_spring_damping)
-            .finish()
-    }
-}
+debug_without_caches!(FlexibleJointArm {
+    params,
+    inertia,
+    inv_rotor_inertia,
+    has_spring_damping
+});
 
 impl FlexibleJointArm {
     /// Validates `params` and precomputes the inertia sums.

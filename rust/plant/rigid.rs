@@ -74,16 +74,7 @@ pub struct RigidArm {
     rotor_curve: FrictionCurve,
 }
 
-/// The fields it was made from, without the cached ones: checkpoints fingerprint a run by its
-/// configuration's `Debug` text, so this text stays what it was before the caches existed.
-impl std::fmt::Debug for RigidArm {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RigidArm")
-            .field("params", &self.params)
-            .field("inertia", &self.inertia)
-            .finish()
-    }
-}
+debug_without_caches!(RigidArm { params, inertia });
 
 impl RigidArm {
     /// Validates `params` and precomputes the inertia sums.
