@@ -24,6 +24,39 @@ pub use smoothing::Smoother;
 use crate::cmac::{in_range, learning_span, ActiveCells, Cmac};
 use crate::error::{require_positive, Error, Result};
 
+/// `$call` with the const `$n` set to `$width` for the common widths (1, 2, 3, 4, 6: the row
+/// loops unroll), else to 0 (any width, read at run time).
+macro_rules! by_width {
+    ($width:expr, $n:ident => $call:expr) => {
+        match $width {
+            1 => {
+                const $n: usize = 1;
+                $call
+            }
+            2 => {
+                const $n: usize = 2;
+                $call
+            }
+            3 => {
+                const $n: usize = 3;
+                $call
+            }
+            4 => {
+                const $n: usize = 4;
+                $call
+            }
+            6 => {
+                const $n: usize = 6;
+                $call
+            }
+            _ => {
+                const $n: usize = 0;
+                $call
+            }
+        }
+    };
+}
+
 /// The entry of `all` whose `name` is `given` (case-insensitive; `-` and `_` alike; `aliases`
 /// map other spellings to names), or an error naming `field` and listing the names.
 fn named<T: Copy>(
@@ -307,27 +340,13 @@ impl Learner {
         } else {
             (0, self.outputs)
         };
-        match cols.1 - cols.0 {
-            1 => self.sample::<1>(cmac, active, args, slot, direct, cols),
-            2 => self.sample::<2>(cmac, active, args, slot, direct, cols),
-            3 => self.sample::<3>(cmac, active, args, slot, direct, cols),
-            4 => self.sample::<4>(cmac, active, args, slot, direct, cols),
-            6 => self.sample::<6>(cmac, active, args, slot, direct, cols),
-            _ => self.sample::<0>(cmac, active, args, slot, direct, cols),
-        }
+        by_width!(cols.1 - cols.0, N => self.sample::<N>(cmac, active, args, slot, direct, cols));
         self.push(slot);
         // No output learns: no weight moves (the sample is kept all the same).
         let Some(span) = span else {
             return;
         };
-        match span.1 - span.0 {
-            1 => self.apply::<1>(cmac, args, direct, span),
-            2 => self.apply::<2>(cmac, args, direct, span),
-            3 => self.apply::<3>(cmac, args, direct, span),
-            4 => self.apply::<4>(cmac, args, direct, span),
-            6 => self.apply::<6>(cmac, args, direct, span),
-            _ => self.apply::<0>(cmac, args, direct, span),
-        }
+        by_width!(span.1 - span.0, N => self.apply::<N>(cmac, args, direct, span));
     }
 
     /// After [`Self::sample`] and [`Self::push`], on the columns `lo..hi` of every row, `N` of
