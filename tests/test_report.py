@@ -127,7 +127,7 @@ def test_no_network_run_of_the_report_runs_twice() -> None:
     plant = na.paper.DEFAULT_PLANT_NAME
     runs = report.plan(1, experiments=[2, 4], plants=[plant])
     with RecordingExecutor() as pool:
-        lasting, table = report._network_runs(pool, runs, 1, 2, plant, progress=False)
+        lasting, table, _ = report._network_runs(pool, runs, 1, 2, plant, progress=False)
     # Table 5's experiment 4 is the long runs' first trial, and the trade-off sweep's cells of
     # the report's own configurations take those runs' results: 3 of its 16 cells here.
     ran = [c.replace(name="") for c in pool.configs]

@@ -18,7 +18,7 @@ import os
 import platform
 import re
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -222,20 +222,26 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
     baselines = by_plant[default]
 
     runs = plan(trials, experiments, plants)
-    lasting, table = _network_runs(pool, runs, trials, long_trials, default, progress)
+
+    def meanwhile(lasting: list[Result]) -> tuple[list[str], list[Path]]:
+        """The sections that need only finished runs, drawn while the pool runs the sweep's
+        last cells (no core idles through the figures)."""
+        log("sensor faults: the robust variant under 0, 0.1 and 1 % encoder glitches")
+        fault_lines, fault_figure = faults.report_section(out, trials=min(trials, 20))
+        log("figures")
+        main_runs = [r for r in runs if r.plant == default]
+        figures = _figures(out, baselines, main_runs, trials)
+        figures.append(Path(fault_figure))
+        long_groups = [("experiment 4, 50 Hz, m = 400",
+                        [(v, r) for v, r in zip(paper.VARIANTS, lasting, strict=True)])]
+        figures.append(plots.rms_per_trial(long_groups, out / "fig_longrun_rms.png", log=True))
+        figures.append(plots.max_weight_per_trial(long_groups, out / "fig_longrun_weights.png"))
+        return fault_lines, figures
+
+    lasting, table, (fault_lines, figures) = _network_runs(
+        pool, runs, trials, long_trials, default, progress, meanwhile)
     pool.shutdown()
 
-    log("sensor faults: the robust variant under 0, 0.1 and 1 % encoder glitches")
-    fault_lines, fault_figure = faults.report_section(out, trials=min(trials, 20))
-
-    log("figures")
-    main_runs = [r for r in runs if r.plant == default]
-    figures = _figures(out, baselines, main_runs, trials)
-    figures.append(Path(fault_figure))
-    long_groups = [("experiment 4, 50 Hz, m = 400",
-                    [(v, r) for v, r in zip(paper.VARIANTS, lasting, strict=True)])]
-    figures.append(plots.rms_per_trial(long_groups, out / "fig_longrun_rms.png", log=True))
-    figures.append(plots.max_weight_per_trial(long_groups, out / "fig_longrun_weights.png"))
     tradeoff_figure(table, out / "fig_tradeoff.png")
     figures.append(out / "fig_tradeoff.png")
     data = _results_json(table3, by_plant, runs, plants, trials, long_trials)
@@ -261,14 +267,17 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
 
 
 def _network_runs(pool: Executor, runs: list[Run], trials: int, long_trials: int, plant: str,
-                  progress: bool) -> tuple[list[Result], SweepTable]:
+                  progress: bool, meanwhile: Callable[[list[Result]], Any] = lambda _: None,
+                  ) -> tuple[list[Result], SweepTable, Any]:
     """Runs the network runs of the report in `pool`: `runs` (each gets its result), the
     long-run summary (experiment 4 in every variant on `plant`, `long_trials` trials; its
     results, in `paper.VARIANTS` order) and the trade-off sweep (its table). The long runs are
     queued first, so no core idles through a long tail; the sweep's cells go in last, and run
     while the other runs do. Nothing runs twice: a run of a long run's configuration is that
     run's first trials (`Result.head`, the same bits), and a sweep cell of the configuration
-    and trials of one of the report's runs takes that run's result (`sweep(known=...)`)."""
+    and trials of one of the report's runs takes that run's result (`sweep(known=...)`).
+    Once `runs` and the long runs have their results, `meanwhile(long results)` runs in the
+    calling thread while the pool still runs the sweep; its value is returned third."""
     def log(text: str) -> None:
         _progress.message(text, progress)
 
@@ -301,11 +310,12 @@ def _network_runs(pool: Executor, runs: list[Run], trials: int, long_trials: int
             r.result = res
         log(f"trade-off sweep: {len(cells)} runs of {trials} trials (frequency x layers, "
             f"experiment 4, learning variant), {len(known)} of them the report's own runs")
+        lasting = [f.result() for f in lasting_f]
+        for i, j in shared.items():
+            runs[i].result = lasting[j].head(trials)
+        value = meanwhile(lasting)
         table = tradeoff.result()
-    lasting = [f.result() for f in lasting_f]
-    for i, j in shared.items():
-        runs[i].result = lasting[j].head(trials)
-    return lasting, table
+    return lasting, table, value
 
 
 def _figures(out: Path, baselines: dict[str, Result], runs: list[Run], trials: int) -> list[Path]:
