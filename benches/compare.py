@@ -25,7 +25,10 @@
    split across the usable cores) in 2 kHz plant substeps per second against `na.run`'s own
    single-process rate on the same closed loop (the backstepping baseline: 40,000 substeps
    per trial), and in agent steps per second against gymnasium's `Pendulum-v1` in a
-   `SyncVectorEnv` of 256; the three alternate, and each keeps its fastest repeat.
+   `SyncVectorEnv` of 256; the three alternate, and each keeps its fastest repeat. Beside
+   them, one `run` in each of as many processes as cores, at once: what the cores give
+   together (one core alone may run faster than each of two busy ones), the ceiling of the
+   vector env's split.
 
 `python benches/compare.py envs` runs section 6 alone.
 
@@ -363,12 +366,22 @@ def compare_report(trials: int) -> float:
 ENVS, ENV_STEPS = 256, 50
 
 
+def _one_trial(config: dict[str, object]) -> None:
+    na.run(na.ExperimentConfig.from_dict(config), trials=1)
+
+
 def compare_envs(repeats: int) -> tuple[float, float]:
-    """Returns (vector env substeps/s over `run`'s, vector env agent steps/s over Pendulum's)."""
+    """Returns (vector env substeps/s over `run`'s, vector env agent steps/s over Pendulum's).
+    Also prints the rate of one `run` in each of `threads` processes at once: what the
+    machine's cores give together (a core may run slower while the others are busy), the
+    ceiling of any split of the work."""
+    from concurrent.futures import ProcessPoolExecutor
+
     import gymnasium as gym
     from neuroadaptive.envs import FlexibleArmVectorEnv
 
     threads = len(os.sched_getaffinity(0))
+    together = ProcessPoolExecutor(threads)  # before any thread of this process starts
     print(f"6. the vector environment: {ENVS} residual sub-environments on {threads} threads "
           f"against run() and Pendulum-v1 (SyncVectorEnv of {ENVS}), alternating, fastest "
           f"of {repeats}")
@@ -384,8 +397,10 @@ def compare_envs(repeats: int) -> tuple[float, float]:
     def steps(env: object, actions: np.ndarray) -> Callable[[], None]:
         return lambda: [env.step(actions) for _ in range(ENV_STEPS)]
 
+    each = [cfg.to_dict()] * threads
     runs = {"run": lambda: na.run(cfg, trials=1), "venv": steps(venv, zero),
-            "pendulum": steps(pendulum, push)}
+            "pendulum": steps(pendulum, push),
+            "together": lambda: list(together.map(_one_trial, each))}
     for fn in runs.values():
         fn()  # warm-up
     best = dict.fromkeys(runs, math.inf)
@@ -394,7 +409,9 @@ def compare_envs(repeats: int) -> tuple[float, float]:
             t = time.perf_counter()
             fn()
             best[name] = min(best[name], time.perf_counter() - t)
+    together.shutdown()
     run_rate = cfg.trial_steps / best["run"]
+    together_rate = threads * cfg.trial_steps / best["together"]
     venv_rate = ENVS * ENV_STEPS * sub / best["venv"]
     pend_rate = ENVS * ENV_STEPS / best["pendulum"]
     row("envs", "run(baseline backstepping, trials=1): 2 kHz substeps", 1 / run_rate, 0.0,
@@ -405,6 +422,9 @@ def compare_envs(repeats: int) -> tuple[float, float]:
     print(f"  -> run: {run_rate / 1e6:.2f} M substeps/s; vector env: {venv_rate / 1e6:.2f} M "
           f"substeps/s = {venv_rate / run_rate:.2f} x run, {venv_rate / sub / 1e3:.0f} k agent "
           f"steps/s = {venv_rate / sub / pend_rate:.1f} x Pendulum-v1's {pend_rate / 1e3:.0f} k")
+    print(f"     run() in {threads} processes at once: {together_rate / 1e6:.2f} M substeps/s = "
+          f"{together_rate / run_rate:.2f} x one (the cores together); the vector env is "
+          f"{venv_rate / together_rate:.2f} x that")
     return venv_rate / run_rate, venv_rate / sub / pend_rate
 
 
