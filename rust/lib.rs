@@ -40,6 +40,39 @@ macro_rules! debug_without_caches {
     };
 }
 
+/// `$call` with the const `$n` set to `$width` for the common widths (1, 2, 3, 4, 6: the row
+/// loops unroll), else to 0 (any width, read at run time).
+macro_rules! by_width {
+    ($width:expr, $n:ident => $call:expr) => {
+        match $width {
+            1 => {
+                const $n: usize = 1;
+                $call
+            }
+            2 => {
+                const $n: usize = 2;
+                $call
+            }
+            3 => {
+                const $n: usize = 3;
+                $call
+            }
+            4 => {
+                const $n: usize = 4;
+                $call
+            }
+            6 => {
+                const $n: usize = 6;
+                $call
+            }
+            _ => {
+                const $n: usize = 0;
+                $call
+            }
+        }
+    };
+}
+
 pub mod bench;
 pub mod cmac;
 pub mod control;

@@ -23,7 +23,7 @@ pub mod persist;
 mod rows;
 
 pub use active::ActiveCells;
-pub(crate) use rows::{in_range, learning_span};
+pub(crate) use rows::{for_each_row, learning_span};
 
 use crate::error::{
     require_all_finite, require_len, require_non_negative, require_positive, Error, Result,

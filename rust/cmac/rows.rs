@@ -103,6 +103,32 @@ pub(crate) fn learning_span(learn: &[bool]) -> Option<(usize, usize)> {
     Some((lo, hi))
 }
 
+/// Calls `each(i, cells[i], row)` for every `i` with the columns `lo..lo + width` of row
+/// `cells[i]` of `w` (stride `k`), after one check that every cell is a row of `w` (a
+/// vectorised pass, [`in_range`]) in place of a bounds check per row. A cell may repeat: each
+/// row is borrowed for its call only.
+#[inline(always)]
+pub(crate) fn for_each_row(
+    w: &mut [f64],
+    k: usize,
+    (lo, width): (usize, usize),
+    cells: &[u32],
+    mut each: impl FnMut(usize, u32, &mut [f64]),
+) {
+    assert!(
+        lo + width <= k && in_range(cells, w.len() / k),
+        "cells outside the memory"
+    );
+    let base = w.as_mut_ptr();
+    for (i, &cell) in cells.iter().enumerate() {
+        // SAFETY: cell < w.len() / k and lo + width <= k (asserted above), so the columns lie
+        // inside `w`, which stays borrowed here: this row is the only live reference into it.
+        let row =
+            unsafe { std::slice::from_raw_parts_mut(base.add(cell as usize * k + lo), width) };
+        each(i, cell, row);
+    }
+}
+
 /// Delta rule, eq. (36), on the distinct active cells: for every layer with multiplicity
 /// `p > 0` (its cell's first layer) and every learning output `j`,
 /// `w <- w + gamma (p c zeta_j - nu w)`, evaluated as `(1 - gamma nu) w + p (gamma c zeta_j)`.
@@ -169,34 +195,16 @@ fn delta_rows_body(
     let keep = 1.0 - gamma * nu;
     let gc = gamma * c;
     let (zeta, learn) = (&zeta[lo..hi], &learn[lo..hi]);
-    match hi - lo {
-        1 => delta_fixed::<1>(w, k, lo, cells, mult, keep, gc, zeta, learn),
-        2 => delta_fixed::<2>(w, k, lo, cells, mult, keep, gc, zeta, learn),
-        3 => delta_fixed::<3>(w, k, lo, cells, mult, keep, gc, zeta, learn),
-        4 => delta_fixed::<4>(w, k, lo, cells, mult, keep, gc, zeta, learn),
-        6 => delta_fixed::<6>(w, k, lo, cells, mult, keep, gc, zeta, learn),
-        n => {
-            for (&cell, &p) in cells.iter().zip(mult) {
-                if p == 0 {
-                    continue;
-                }
-                let p = f64::from(p);
-                let row = &mut w[cell as usize * k + lo..][..n];
-                for ((wj, &z), &on) in row.iter_mut().zip(zeta).zip(learn) {
-                    if on {
-                        *wj = keep * *wj + p * (gc * z);
-                    }
-                }
-            }
-        }
-    }
+    by_width!(hi - lo, W => delta_span::<W>(w, k, lo, cells, mult, keep, gc, zeta, learn));
 }
 
-/// [`delta_rows`] on the `W` columns from `lo` of rows of stride `k` (`zeta`, `learn`: those
-/// columns').
+/// [`delta_rows`] on the columns from `lo` of rows of stride `k` (`zeta`, `learn`: those
+/// columns'), as arrays of `W` (`W > 0`: the loop unrolls; an output that does not learn gets
+/// `1 w + p 0`, which is `w` but for `-0.0 -> +0.0`) or, for `W = 0`, as slices of any width
+/// (an output that does not learn is skipped).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn delta_fixed<const W: usize>(
+fn delta_span<const W: usize>(
     w: &mut [f64],
     k: usize,
     lo: usize,
@@ -207,7 +215,22 @@ fn delta_fixed<const W: usize>(
     zeta: &[f64],
     learn: &[bool],
 ) {
-    // Non-learning outputs: w <- 1 w + p 0 = w (but -0.0 -> +0.0).
+    if W == 0 {
+        let mult = &mult[..cells.len()];
+        for_each_row(w, k, (lo, zeta.len()), cells, |i, _, row| {
+            let p = mult[i];
+            if p == 0 {
+                return;
+            }
+            let p = f64::from(p);
+            for ((wj, &z), &on) in row.iter_mut().zip(zeta).zip(learn) {
+                if on {
+                    *wj = keep * *wj + p * (gc * z);
+                }
+            }
+        });
+        return;
+    }
     let mut a = [1.0; W];
     let mut b = [0.0; W];
     for j in 0..W {
@@ -216,6 +239,8 @@ fn delta_fixed<const W: usize>(
             b[j] = gc * zeta[j];
         }
     }
+    // The rows of the cells with p = 0 are not formed ([`for_each_row`] would form each one:
+    // 3 instructions a layer more, measured).
     assert!(
         lo + W <= k && in_range(cells, w.len() / k),
         "active cells outside the memory"

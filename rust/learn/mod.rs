@@ -21,41 +21,8 @@ pub use robust::{Modification, Robust};
 pub use rule::UpdateRule;
 pub use smoothing::Smoother;
 
-use crate::cmac::{in_range, learning_span, ActiveCells, Cmac};
+use crate::cmac::{for_each_row, learning_span, ActiveCells, Cmac};
 use crate::error::{require_positive, Error, Result};
-
-/// `$call` with the const `$n` set to `$width` for the common widths (1, 2, 3, 4, 6: the row
-/// loops unroll), else to 0 (any width, read at run time).
-macro_rules! by_width {
-    ($width:expr, $n:ident => $call:expr) => {
-        match $width {
-            1 => {
-                const $n: usize = 1;
-                $call
-            }
-            2 => {
-                const $n: usize = 2;
-                $call
-            }
-            3 => {
-                const $n: usize = 3;
-                $call
-            }
-            4 => {
-                const $n: usize = 4;
-                $call
-            }
-            6 => {
-                const $n: usize = 6;
-                $call
-            }
-            _ => {
-                const $n: usize = 0;
-                $call
-            }
-        }
-    };
-}
 
 /// The entry of `all` whose `name` is `given` (case-insensitive; `-` and `_` alike; `aliases`
 /// map other spellings to names), or an error naming `field` and listing the names.
@@ -636,32 +603,6 @@ fn delta_in_place<const N: usize>(
         n += 1;
     });
     n
-}
-
-/// Calls `each(i, cells[i], row)` for every `i` with the columns `lo..lo + width` of row
-/// `cells[i]` of `w` (stride `k`), after one check that every cell is a row of `w` (a
-/// vectorised pass, [`in_range`]) in place of a bounds check per row. A cell may repeat: each
-/// row is borrowed for its call only.
-#[inline(always)]
-fn for_each_row(
-    w: &mut [f64],
-    k: usize,
-    (lo, width): (usize, usize),
-    cells: &[u32],
-    mut each: impl FnMut(usize, u32, &mut [f64]),
-) {
-    assert!(
-        lo + width <= k && in_range(cells, w.len() / k),
-        "cells outside the memory"
-    );
-    let base = w.as_mut_ptr();
-    for (i, &cell) in cells.iter().enumerate() {
-        // SAFETY: cell < w.len() / k and lo + width <= k (asserted above), so the columns lie
-        // inside `w`, which stays borrowed here: this row is the only live reference into it.
-        let row =
-            unsafe { std::slice::from_raw_parts_mut(base.add(cell as usize * k + lo), width) };
-        each(i, cell, row);
-    }
 }
 
 // The row loops: on arrays of `N` columns (`N > 0`, so they unroll and vectorise), else on
