@@ -44,27 +44,14 @@ macro_rules! debug_without_caches {
 /// loops unroll), else to 0 (any width, read at run time).
 macro_rules! by_width {
     ($width:expr, $n:ident => $call:expr) => {
+        by_width!(@ $width, $n => $call; 1 2 3 4 6)
+    };
+    (@ $width:expr, $n:ident => $call:expr; $($w:literal)*) => {
         match $width {
-            1 => {
-                const $n: usize = 1;
+            $($w => {
+                const $n: usize = $w;
                 $call
-            }
-            2 => {
-                const $n: usize = 2;
-                $call
-            }
-            3 => {
-                const $n: usize = 3;
-                $call
-            }
-            4 => {
-                const $n: usize = 4;
-                $call
-            }
-            6 => {
-                const $n: usize = 6;
-                $call
-            }
+            })*
             _ => {
                 const $n: usize = 0;
                 $call
