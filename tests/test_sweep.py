@@ -148,6 +148,26 @@ def test_default_executor_falls_back_to_a_process_pool(monkeypatch) -> None:
         ex.shutdown()
 
 
+def test_default_cluster_runs_with_its_monitoring_slowed_and_leaves_the_config(base) -> None:
+    import dask
+    from neuroadaptive.sweep import _CLUSTER_CONFIG, _CLUSTERS
+
+    before = {k: dask.config.get(k) for k in _CLUSTER_CONFIG}
+    ex, resources = _default_executor(2)
+    assert resources == []  # the shared cluster: kept warm, not closed by the caller
+    client, cluster = _CLUSTERS[2]
+    workers = list(cluster.workers.values())
+    assert len(workers) == 2
+    for w in workers:
+        assert "profile" not in w.periodic_callbacks  # the 10 ms stack profiler is off
+        assert w.periodic_callbacks["tick"].callback_time == 1000.0  # ms, not 20
+    assert cluster.scheduler.WORKER_SATURATION == 1.0  # one task per worker thread at a time
+    assert {k: dask.config.get(k) for k in _CLUSTER_CONFIG} == before  # the user's config
+    cfg = base.replace(layers=20)
+    ref = na.run(cfg, trials=2).final_rms_deg
+    assert ex.submit(lambda: na.run(cfg, trials=2).final_rms_deg).result() == ref
+
+
 def test_the_costliest_runs_are_submitted_first(base) -> None:
     # Same rate and size: the order follows the update's cost (smoothing, output smoothing,
     # projection, e-modification, the fused sigma rule); the table keeps the points' order.

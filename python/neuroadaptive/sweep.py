@@ -649,6 +649,22 @@ def _work(config: dict[str, Any]) -> float:
 # reused by every later call (warm: no start-up, nothing to import), closed at exit.
 _CLUSTERS: dict[int, tuple[Any, Any]] = {}
 
+#: The in-process cluster's monitoring, slowed or off. Its tasks are runs of seconds spent in
+#: the core with the GIL released, which the worker's stack profiler (every 10 ms), the event
+#: loop's blocked-loop tick (20 ms), the memory monitor (100 ms) and the system monitor
+#: (500 ms) only sample; with them at Dask's defaults the cluster's IO-loop thread used about
+#: 3.6 s of CPU over two 8-run sweeps of 13-14 s each (13 % of one core, taken from the runs),
+#: with these 0.4 s. A user who wants them passes a `distributed.Client` of their own.
+_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    # One task at a time per worker thread, as a process pool hands them out: a task queued
+    # early on one worker can leave the other idle at the sweep's end.
+    "distributed.scheduler.worker-saturation": 1.0,
+}
+
 
 def _close_clusters() -> None:
     while _CLUSTERS:
@@ -667,13 +683,14 @@ def _default_executor(workers: int | None) -> tuple[Executor, list[Any]]:
     the seconds of a process cluster, and each task costs milliseconds less)."""
     n = workers or os.cpu_count() or 1
     try:
+        import dask
         from distributed import Client, LocalCluster
     except ImportError:
         pool = ProcessPoolExecutor(max_workers=n)
         return pool, [pool]
     warm = _CLUSTERS.get(n)
     if warm is None or warm[0].status != "running":
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), dask.config.set(_CLUSTER_CONFIG):
             # with the dashboard off, the scheduler's health endpoint still prefers port 8787
             warnings.filterwarnings("ignore", message="Port .* is already in use")
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=False,
