@@ -39,6 +39,22 @@ fn bench_plant(c: &mut Criterion) {
         })
     });
 
+    // Joint 1 with a Stribeck peak (the identified plant's structure): the curve's exp term
+    // in every RK4 stage.
+    p.rotor_friction.stiction = Vector2::new(0.1, 0.0);
+    let flex_s = FlexibleJointArm::new(p).expect("valid parameters");
+    let x8_slow = SVector::<f64, 8>::from([0.2, -0.1, 0.3, 0.4, 0.25, -0.05, 0.01, -0.03]);
+    c.bench_function("flexible_rk4_step_stiction", |b| {
+        b.iter(|| {
+            rk4_step(
+                black_box(&flex_s),
+                black_box(&x8_slow),
+                black_box(&u),
+                black_box(dt),
+            )
+        })
+    });
+
     let rigid = RigidArm::paper(0.54).expect("valid paper parameters");
     let x4 = SVector::<f64, 4>::new(0.2, -0.1, 0.3, 0.4);
     c.bench_function("rigid_rk4_step", |b| {
