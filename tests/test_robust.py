@@ -51,7 +51,8 @@ ZETA = np.array([0.5, -1.25])
 def test_every_modification_is_exported():
     assert na.ROBUST_MODIFICATIONS == ("sigma", "e_mod", "deadzone", "projection", "smoothing",
                                        "output_smoothing", "normalized", "error_normalized",
-                                       "credit", "anti_windup")
+                                       "credit", "anti_windup", "learning_error_normalized",
+                                       "output_error_normalized")
     assert tuple(na.ROBUST_MODIFICATIONS) == tuple(na._core.ROBUST_MODIFICATIONS)
 
 
@@ -184,6 +185,65 @@ def test_normalised_rates_scale_the_whole_step():
     want = sigma_step(c, X, ZETA, 0.2 / (0.5 + np.linalg.norm(ZETA)), 0.3)
     c.delta_update(X, ZETA, 0.2, 0.3, robust="error_normalized", epsilon=0.5)
     np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+
+
+def test_learning_error_normalized_divides_by_the_learning_outputs_norm():
+    # Three outputs, the first not learning: the rate is gamma / (epsilon + ||zeta_(1,2)||);
+    # the old name divides by all three (its bits unchanged: the test above).
+    zeta = np.array([2.0, 0.5, -1.25])
+    learn = np.array([False, True, True])
+    c = small(outputs=3)
+    rate = 0.2 / (0.5 + np.linalg.norm(zeta[1:]))
+    want = sigma_step(c, X, zeta, rate, 0.3)
+    want[:, 0] = c.weights[:, 0]
+    c.delta_update(X, zeta, 0.2, 0.3, learn, robust="learning_error_normalized", epsilon=0.5)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    old = small(outputs=3)
+    old.delta_update(X, zeta, 0.2, 0.3, learn, robust="error_normalized", epsilon=0.5)
+    assert not np.allclose(old.weights, c.weights, rtol=0, atol=1e-9)
+    # Every output learning: the same law as error_normalized, to the bit.
+    a, b = small(outputs=3), small(outputs=3)
+    a.delta_update(X, zeta, 0.2, 0.3, robust="learning_error_normalized", epsilon=0.5)
+    b.delta_update(X, zeta, 0.2, 0.3, robust="error_normalized", epsilon=0.5)
+    assert a.weights.tobytes() == b.weights.tobytes()
+
+
+def test_output_error_normalized_gives_each_output_its_own_rate():
+    zeta = np.array([2.0, 0.5, -1.25])
+    c = small(outputs=3)
+    want = np.column_stack([sigma_step(c, X, zeta, 0.2 / (0.5 + abs(z)), 0.3)[:, j]
+                            for j, z in enumerate(zeta)])
+    c.delta_update(X, zeta, 0.2, 0.3, robust="output_error_normalized", epsilon=0.5)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    # With output smoothing, each output's push takes its own rate too.
+    s, gamma, nu = 3.0, 0.2, 0.1
+    x1 = X + np.array([0.04, -0.03, 0.02])
+    c = small(outputs=3)
+    learner = na.Learner("delta", c, robust=("output_smoothing", "output_error_normalized"),
+                         smoothing=s, epsilon=0.5)
+    learner.update(X, zeta, gamma, nu, 1.0)
+    w = c.weights
+    p0, p1 = phi_of(c, X), phi_of(c, x1)
+    change = p1 @ w - p0 @ w
+    rates = gamma / (0.5 + np.abs(zeta))
+    on = p1 > 0
+    want = w.copy()
+    want[on] += rates * (np.outer(p1[on], zeta) - nu * w[on])
+    want -= s * np.outer(p1 - p0, rates * change)
+    learner.update(x1, zeta, gamma, nu, 1.0)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-14)
+    assert np.count_nonzero(p1 - p0) > 0
+
+
+@pytest.mark.parametrize("name", ["learning_error_normalized", "output_error_normalized"])
+def test_the_new_rates_need_epsilon_and_refuse_the_other_rates(name: str) -> None:
+    with pytest.raises(ValueError, match="epsilon"):
+        small().delta_update(X, ZETA, 0.2, 0.3, robust=name)
+    for other in ("normalized", "error_normalized"):
+        with pytest.raises(ValueError, match="do not compose"):
+            small().delta_update(X, ZETA, 0.2, 0.3, robust=(name, other), epsilon=0.5)
+    with pytest.raises(ValueError, match="epsilon"):
+        paper.variant(paper.experiment(4), "robust").replace(robust=name, epsilon=0.0)
 
 
 def test_credit_shares_the_step_by_the_visits():

@@ -150,12 +150,15 @@ class ExperimentConfig:
     # "normalized" rate gamma / (epsilon + ||phi||^2); "error_normalized" rate
     # gamma / (epsilon + ||zeta||); "credit" each cell's share by its visits; "anti_windup"
     # no update of an output while its joint's torque saturates and the update would deepen
-    # the saturation. A tuple of names composes them (`robust_names`); one name is kept as a str
+    # the saturation; "learning_error_normalized" rate gamma / (epsilon + ||zeta_L||), the
+    # norm over the outputs that learn; "output_error_normalized" output j's rate
+    # gamma / (epsilon + |zeta_j|). A tuple of names composes them (`robust_names`); one name is
+    # kept as a str
     robust: str | tuple[str, ...] = "sigma"
     deadzone: float = 0.0
     w_max: float = 0.0
     smoothing: float = 0.0
-    epsilon: float = 0.0  # the normalisation's floor ("normalized", "error_normalized")
+    epsilon: float = 0.0  # the normalisation's floor (the four normalised rates)
     network: bool = True  # False: mu_k = 0 (Fig. 3's backstepping baseline)
     quantization: int = 10
     memory: int = 40_000
@@ -463,7 +466,8 @@ def _core_faults(faults: tuple[tuple[str, float | int], ...]) -> dict[str, Any] 
 ROBUST_PARAMETERS: dict[str, tuple[str, ...]] = {
     "deadzone": ("deadzone",), "w_max": ("projection",),
     "smoothing": ("smoothing", "output_smoothing"),
-    "epsilon": ("normalized", "error_normalized"),
+    "epsilon": ("normalized", "error_normalized", "learning_error_normalized",
+                "output_error_normalized"),
 }
 
 

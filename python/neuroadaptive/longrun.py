@@ -262,6 +262,14 @@ BOUNDEDNESS = {
                         "step is at most gamma ||phi||, whatever the error scale.",
     "credit": "Each cell's rate is at most m gamma: every bound of the law at that rate "
               "holds.",
+    "learning_error_normalized": "A rate in (0, gamma / epsilon]: as `error_normalized`, "
+                                 "the norm taken over the outputs that learn.",
+    "output_error_normalized": "Each output's rate in (0, gamma / epsilon] (a diagonal rate "
+                               "matrix) and each output's error term steps at most "
+                               "gamma ||phi|| whatever its error; no bound of its own is "
+                               "claimed (a rate varying per output and sample is not the "
+                               "constant-rate argument): with projection, bounded by "
+                               "construction.",
 }
 
 

@@ -29,6 +29,7 @@ from neuroadaptive.experiment import (
     CALIBRATED_PLANT,
     DEFAULT_PLANT,
     IDENTIFIED_PLANT,
+    ROBUST_PARAMETERS,
     ExperimentConfig,
 )
 
@@ -202,7 +203,7 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
     learning = [c for c in learning_changes(cfg) if c.field not in ("nu", "gamma")]
     w_max = weight_bound(cfg, bound_factor)
     rate = gamma if cfg.update == "delta" else gamma / h
-    normalised = "error_normalized" in modifications or "normalized" in modifications
+    normalised = any(m in ROBUST_PARAMETERS["epsilon"] for m in modifications)
     return (
         *learning,
         Change("nu", nu, (f"leakage nu = {nu:g} on the active cells (sigma-modification, "

@@ -63,13 +63,15 @@ struct Sample {
     len: usize,
 }
 
-/// One update's arguments, after their checks (`norm` = `||zeta||`).
+/// One update's arguments, after their checks (`norm` = `||zeta||`; `rate_norm` = the norm
+/// the rate is normalised by, [`Robust::rate_norm`]).
 #[derive(Debug, Clone, Copy)]
 struct Args<'a> {
     zeta: &'a [f64],
     gamma: f64,
     nu: f64,
     norm: f64,
+    rate_norm: f64,
     h: f64,
     learn: &'a [bool],
 }
@@ -104,6 +106,9 @@ pub struct Learner {
     visits: Vec<u32>,
     /// Anti-windup's scratch: which outputs learn at this sample.
     gate: Vec<bool>,
+    /// The per-output rate's scratch ([`Modification::OutputErrorNormalized`]): each
+    /// output's rate, then one cell's (credit assignment scales it per cell); empty without.
+    rates: Vec<f64>,
 }
 
 impl Learner {
@@ -145,6 +150,7 @@ impl Learner {
             row: vec![0.0; 3 * k],
             visits: vec![0; if robust.credit() { cmac.memory() } else { 0 }],
             gate: vec![false; k],
+            rates: vec![0.0; if robust.per_output_rate() { 2 * k } else { 0 }],
         })
     }
 
@@ -233,6 +239,8 @@ impl Learner {
         }
         cmac.check_update(active, zeta, gamma, nu, learn)?;
         let norm = zeta.iter().map(|z| z * z).sum::<f64>().sqrt();
+        // The rate's norm from the caller's mask, before anti-windup's suspensions.
+        let rate_norm = self.robust.rate_norm(zeta, learn, norm);
         // Anti-windup: the outputs that learn at this sample (the scratch is taken out of
         // the learner for the update and put back, so no allocation).
         let mut gate = std::mem::take(&mut self.gate);
@@ -250,6 +258,7 @@ impl Learner {
             gamma,
             nu,
             norm,
+            rate_norm,
             h,
             learn,
         };
@@ -393,8 +402,10 @@ impl Learner {
     /// `f` still comes from `w_k`: the distinct active cells first, each read before it moves,
     /// then the output smoothing terms, which do not read `w`), and `f` is not stored, else
     /// the columns are the whole row. `gamma_k` is `gamma` divided by a normalisation
-    /// ([`Robust::rate`]) and, with credit assignment, scaled per cell by its share (then the
-    /// cells' visits are counted, whatever the columns).
+    /// ([`Robust::rate`]; with [`Modification::OutputErrorNormalized`] a rate per output,
+    /// [`Robust::output_rate`], on every term of `f` and the output smoothing's) and, with
+    /// credit assignment, scaled per cell by its share (then the cells' visits are counted,
+    /// whatever the columns).
     #[inline(always)]
     fn sample<const N: usize>(
         &mut self,
@@ -415,7 +426,7 @@ impl Learner {
         } else {
             0.0
         };
-        let gamma = self.robust.rate(args.gamma, phi2, args.norm);
+        let gamma = self.robust.rate(args.gamma, phi2, args.rate_norm);
         let leak = self.robust.leakage(args.nu, args.norm);
         // Credit assignment: m / sum over the layers of 1 / (visits + 1), the shares' scale.
         let credit = (!self.visits.is_empty()).then(|| {
@@ -448,9 +459,19 @@ impl Learner {
         let s = &mut self.ring[slot];
         let (zeta, step) = (&args.zeta[lo..][..width], &self.step[lo..][..width]);
         let (scratch, rest) = self.row.split_at_mut(k);
+        // The per-output rate: gamma_j = gamma_k / (epsilon + |zeta_j|) on these columns, and
+        // the scratch for one cell's rates.
+        let mut rates = (!self.rates.is_empty()).then(|| {
+            let (each, cell) = self.rates.split_at_mut(k);
+            for (r, &z) in each[..width].iter_mut().zip(zeta) {
+                *r = self.robust.output_rate(gamma, z);
+            }
+            (&each[..width], &mut cell[..width])
+        });
         let mut n = 0;
-        // The one-pass rows when nothing varies per cell (credit assignment does: the loop).
-        if direct && smooth.is_none() && credit.is_none() && N > 0 {
+        // The one-pass rows when nothing varies per cell or output (credit assignment and the
+        // per-output rate do: the loop).
+        if direct && smooth.is_none() && credit.is_none() && rates.is_none() && N > 0 {
             n = delta_in_place::<N>(
                 w,
                 k,
@@ -479,21 +500,38 @@ impl Learner {
                     &mut s.f[n * k + lo..][..width]
                 };
                 // Each distinct cell once: its share from its visits so far, then one more.
-                let gamma = match credit {
+                let (gamma, cell_rates) = match credit {
                     Some(scale) => {
                         let v = &mut self.visits[cell as usize];
-                        let share = gamma * scale / (f64::from(*v) + 1.0);
+                        let visits = f64::from(*v) + 1.0;
                         *v = v.saturating_add(1);
-                        share
+                        let cell_rates = rates.as_mut().map(|(each, cell)| {
+                            for (c, &r) in cell.iter_mut().zip(each.iter()) {
+                                *c = r * scale / visits;
+                            }
+                            &**cell
+                        });
+                        (gamma * scale / visits, cell_rates)
                     }
-                    None => gamma,
+                    None => (gamma, rates.as_ref().map(|(each, _)| *each)),
                 };
-                match smooth {
-                    None => integrand::<N>(fk, gamma, phi, zeta, leak, row),
-                    Some((grad, gain)) => {
+                match (smooth, cell_rates) {
+                    (None, None) => integrand::<N>(fk, gamma, phi, zeta, leak, row),
+                    (Some((grad, gain)), None) => {
                         let g = &grad[l * k + lo..][..width];
                         for j in 0..width {
                             fk[j] = gamma * (phi * zeta[j] - leak * row[j] - gain * g[j]);
+                        }
+                    }
+                    (None, Some(r)) => {
+                        for j in 0..width {
+                            fk[j] = r[j] * (phi * zeta[j] - leak * row[j]);
+                        }
+                    }
+                    (Some((grad, gain)), Some(r)) => {
+                        let g = &grad[l * k + lo..][..width];
+                        for j in 0..width {
+                            fk[j] = r[j] * (phi * zeta[j] - leak * row[j] - gain * g[j]);
                         }
                     }
                 }
@@ -509,8 +547,20 @@ impl Learner {
                 let push = gamma * gain * c * c;
                 let (entered, left) = rest.split_at_mut(k);
                 let (entered, left) = (&mut entered[..width], &mut left[..width]);
-                scaled::<N>(entered, -push, change);
-                scaled::<N>(left, push, change);
+                match &rates {
+                    None => {
+                        scaled::<N>(entered, -push, change);
+                        scaled::<N>(left, push, change);
+                    }
+                    Some((each, _)) => {
+                        // The per-output rate: output j's push is gamma_j s c^2.
+                        for j in 0..width {
+                            let push = each[j] * gain * c * c;
+                            entered[j] = -push * change[j];
+                            left[j] = push * change[j];
+                        }
+                    }
+                }
                 let start = n;
                 for (&now, &before) in cells.iter().zip(&self.previous) {
                     if now == before {

@@ -9,6 +9,9 @@
 //! the Lyapunov function of the closed loop (eqs. 21-22, 60) is a quadratic form in the whole
 //! error, so the regions where its derivative is guaranteed negative, which deadzone and
 //! e-modification rely on, are stated in that norm.
+//! The normalised rates take their own norms: [`Modification::ErrorNormalized`] that whole
+//! norm, [`Modification::LearningErrorNormalized`] the norm over the outputs that learn,
+//! [`Modification::OutputErrorNormalized`] each output's own error.
 
 use crate::error::{Error, Result};
 
@@ -100,11 +103,39 @@ pub enum Modification {
     /// ([`super::Learner::update_saturated`]; the multirate controller gives the torque
     /// before saturation at each network sample).
     AntiWindup,
+    /// Error-normalised rate over the learning outputs: `gamma_k = gamma / (epsilon +
+    /// ||zeta_k||_L)`, `||zeta_k||_L` the Euclidean norm of the outputs that learn (the
+    /// caller's `learn` mask; anti-windup's suspensions do not change it), on the whole
+    /// integrand. [`Modification::ErrorNormalized`] divides by the norm of all of `zeta`, the
+    /// outputs that do not learn included (in the `learning` and `robust` variants of the
+    /// flexible arm, mu_1k and mu_2k: four of the six), so an error the network is not asked
+    /// to remove slows the outputs that learn; this takes only the error they remove. It
+    /// modifies the rate of eq. (36) / (12) as [`Modification::ErrorNormalized`] does (the
+    /// normalised gradient laws of Ioannou and Sun, 1996, section 4.3, normalise by the
+    /// signal the estimator acts on); with every output learning the two are the same law.
+    /// Stability: `gamma_k` lies in `(0, gamma / epsilon]`, so every bound of the law with a
+    /// constant rate at most `gamma / epsilon` holds, and the step of a learning output's error
+    /// term is at most `gamma ||phi_k||`.
+    LearningErrorNormalized,
+    /// Error-normalised rate per output: output `j`'s integrand at sample `k` has the rate
+    /// `gamma_(k,j) = gamma / (epsilon + |zeta_(k,j)|)` (eq. 36 / 12 with a diagonal rate
+    /// matrix `Gamma_k = diag(gamma_(k,j))` in place of the scalar `gamma`; the normalised
+    /// gradient law of Ioannou and Sun, 1996, section 4.3, applied to each output's own
+    /// estimation error, as the sign-error LMS it tends to for large errors: Haykin,
+    /// *Adaptive Filter Theory*, the sign-error algorithm). Each output's error term moves its
+    /// weights by at most `gamma ||phi_k||`, whatever the scale of that output's error and of
+    /// the others', so a joint with a large error (a slow frictional lag) and one with a small
+    /// error learn at rates set by the network, not by each other. Stability: every
+    /// `gamma_(k,j)` lies in `(0, gamma / epsilon]`; the columns are separate, so output by
+    /// output it is a scalar-rate law, but a rate varying per output and per sample is not the
+    /// constant-rate Lyapunov argument of eqs. (32)-(36), so no bound of its own is claimed;
+    /// with [`Modification::Projection`] the weights are bounded by construction.
+    OutputErrorNormalized,
 }
 
 impl Modification {
     /// Every modification, in order.
-    pub const ALL: [Modification; 10] = [
+    pub const ALL: [Modification; 12] = [
         Modification::Sigma,
         Modification::EMod,
         Modification::Deadzone,
@@ -115,10 +146,13 @@ impl Modification {
         Modification::ErrorNormalized,
         Modification::Credit,
         Modification::AntiWindup,
+        Modification::LearningErrorNormalized,
+        Modification::OutputErrorNormalized,
     ];
 
     /// The name: `sigma`, `e_mod`, `deadzone`, `projection`, `smoothing`, `output_smoothing`,
-    /// `normalized`, `error_normalized`, `credit`, `anti_windup`.
+    /// `normalized`, `error_normalized`, `credit`, `anti_windup`, `learning_error_normalized`,
+    /// `output_error_normalized`.
     pub fn name(self) -> &'static str {
         match self {
             Modification::Sigma => "sigma",
@@ -131,6 +165,8 @@ impl Modification {
             Modification::ErrorNormalized => "error_normalized",
             Modification::Credit => "credit",
             Modification::AntiWindup => "anti_windup",
+            Modification::LearningErrorNormalized => "learning_error_normalized",
+            Modification::OutputErrorNormalized => "output_error_normalized",
         }
     }
 
@@ -144,7 +180,10 @@ impl Modification {
             Modification::Deadzone => Some("deadzone"),
             Modification::Projection => Some("w_max"),
             Modification::Smoothing | Modification::OutputSmoothing => Some("smoothing"),
-            Modification::Normalized | Modification::ErrorNormalized => Some("epsilon"),
+            Modification::Normalized
+            | Modification::ErrorNormalized
+            | Modification::LearningErrorNormalized
+            | Modification::OutputErrorNormalized => Some("epsilon"),
         }
     }
 
@@ -161,6 +200,8 @@ impl Modification {
                 ("normalised", "normalized"),
                 ("error_normalised", "error_normalized"),
                 ("antiwindup", "anti_windup"),
+                ("learning_error_normalised", "learning_error_normalized"),
+                ("output_error_normalised", "output_error_normalized"),
             ],
         )
     }
@@ -173,6 +214,33 @@ impl Modification {
         }
     }
 }
+
+/// The pairs of modifications that set the same part of the update and so do not compose:
+/// the two smoothings (one gain), the normalised rates (one rate, one `epsilon`).
+const RATE_PAIRS: [(Modification, Modification); 7] = [
+    (Modification::Smoothing, Modification::OutputSmoothing),
+    (Modification::Normalized, Modification::ErrorNormalized),
+    (
+        Modification::Normalized,
+        Modification::LearningErrorNormalized,
+    ),
+    (
+        Modification::Normalized,
+        Modification::OutputErrorNormalized,
+    ),
+    (
+        Modification::ErrorNormalized,
+        Modification::LearningErrorNormalized,
+    ),
+    (
+        Modification::ErrorNormalized,
+        Modification::OutputErrorNormalized,
+    ),
+    (
+        Modification::LearningErrorNormalized,
+        Modification::OutputErrorNormalized,
+    ),
+];
 
 /// The separator of composed names (`"output_smoothing+projection"`).
 pub const SEPARATOR: char = '+';
@@ -326,10 +394,7 @@ impl Robust {
 
     /// Checks the parameters and the composition; the error names the field.
     pub fn validate(&self) -> Result<()> {
-        for (a, b) in [
-            (Modification::Smoothing, Modification::OutputSmoothing),
-            (Modification::Normalized, Modification::ErrorNormalized),
-        ] {
+        for (a, b) in RATE_PAIRS {
             if self.has(a) && self.has(b) {
                 return Err(Error::invalid(
                     "robust",
@@ -381,15 +446,46 @@ impl Robust {
     }
 
     /// The rate of the integrand at a sample: `gamma` divided by the normalisation, if any
-    /// (`phi2` = `||phi_k||^2`, `norm` = `||zeta_k||`).
+    /// (`phi2` = `||phi_k||^2`, `norm` = the error norm of [`Robust::rate_norm`]). With
+    /// [`Modification::OutputErrorNormalized`] the rate is per output
+    /// ([`Robust::output_rate`]) and this is `gamma`.
     pub fn rate(&self, gamma: f64, phi2: f64, norm: f64) -> f64 {
         if self.has(Modification::Normalized) {
             gamma / (self.epsilon + phi2)
-        } else if self.has(Modification::ErrorNormalized) {
+        } else if self.has(Modification::ErrorNormalized)
+            || self.has(Modification::LearningErrorNormalized)
+        {
             gamma / (self.epsilon + norm)
         } else {
             gamma
         }
+    }
+
+    /// The error norm the rate is normalised by, from `zeta`, the caller's `learn` mask and
+    /// `norm` = `||zeta||` (all outputs): the norm over the outputs that learn with
+    /// [`Modification::LearningErrorNormalized`], else `norm`.
+    pub fn rate_norm(&self, zeta: &[f64], learn: &[bool], norm: f64) -> f64 {
+        if self.has(Modification::LearningErrorNormalized) {
+            zeta.iter()
+                .zip(learn)
+                .filter(|(_, &on)| on)
+                .map(|(z, _)| z * z)
+                .sum::<f64>()
+                .sqrt()
+        } else {
+            norm
+        }
+    }
+
+    /// Whether the rate is per output ([`Modification::OutputErrorNormalized`]).
+    pub fn per_output_rate(&self) -> bool {
+        self.has(Modification::OutputErrorNormalized)
+    }
+
+    /// Output `j`'s rate with [`Modification::OutputErrorNormalized`] at its error `zeta_j`:
+    /// `gamma / (epsilon + |zeta_j|)`.
+    pub fn output_rate(&self, gamma: f64, zeta_j: f64) -> f64 {
+        gamma / (self.epsilon + zeta_j.abs())
     }
 
     /// Whether the update is switched off at error norm `norm` (inside the deadzone).
@@ -495,6 +591,40 @@ mod tests {
         let n = Robust::from_names("normalized", 0.0, 0.0, 0.0, 0.5).unwrap();
         assert_eq!(n.rate(1.0, 1.5, 9.0), 0.5);
         assert_eq!(Robust::SIGMA.rate(0.3, 1.5, 9.0), 0.3);
+    }
+
+    #[test]
+    fn the_normalised_rates_take_their_own_norms_and_refuse_each_other() {
+        let names = [
+            "normalized",
+            "error_normalized",
+            "learning_error_normalized",
+            "output_error_normalized",
+        ];
+        for a in names {
+            let r = Robust::from_names(a, 0.0, 0.0, 0.0, 0.0);
+            assert!(r.unwrap_err().to_string().starts_with("epsilon:"), "{a}");
+            for b in names.iter().filter(|&&b| b != a) {
+                let e = Robust::from_names(&format!("{a}+{b}"), 0.0, 0.0, 0.0, 0.5);
+                assert!(
+                    e.unwrap_err().to_string().contains("do not compose"),
+                    "{a} {b}"
+                );
+            }
+        }
+        let (z, learn) = ([3.0, -4.0, 12.0], [false, true, true]);
+        let whole = Robust::from_names("error_normalised", 0.0, 0.0, 0.0, 0.5).unwrap();
+        assert_eq!(whole.rate_norm(&z, &learn, 13.0), 13.0);
+        let l = Robust::from_names("learning_error_normalised", 0.0, 0.0, 0.0, 0.5).unwrap();
+        assert_eq!(l.rate_norm(&z, &learn, 13.0), (16.0f64 + 144.0).sqrt());
+        assert_eq!(l.rate_norm(&z, &[false; 3], 13.0), 0.0);
+        assert_eq!(l.rate(1.0, 9.0, 1.5), 0.5);
+        assert!(!l.per_output_rate());
+        let o = Robust::from_names("output_error_normalised", 0.0, 0.0, 0.0, 0.5).unwrap();
+        assert!(o.per_output_rate());
+        assert_eq!(o.rate(0.3, 1.5, 9.0), 0.3);
+        assert_eq!(o.output_rate(1.0, -1.5), 0.5);
+        assert_eq!(o.name(), "output_error_normalized");
     }
 
     #[test]

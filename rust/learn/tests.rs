@@ -445,6 +445,12 @@ impl WholeRow {
         saturation: Option<&[f64]>,
     ) {
         let (k, r) = (c.outputs(), self.robust);
+        // The learning outputs' norm is the caller's mask's, before anti-windup.
+        let learning_norm = (0..k)
+            .filter(|&j| learn[j])
+            .map(|j| zeta[j] * zeta[j])
+            .sum::<f64>()
+            .sqrt();
         let learn: Vec<bool> = match saturation {
             Some(s) if r.has(Modification::AntiWindup) => (0..k)
                 .map(|j| learn[j] && !r.suspends(s[j], zeta[j]))
@@ -465,7 +471,23 @@ impl WholeRow {
         } else {
             0.0
         };
-        let gamma = r.rate(gamma, phi2, norm);
+        let gamma = if r.has(Modification::LearningErrorNormalized) {
+            gamma / (r.epsilon + learning_norm)
+        } else {
+            r.rate(gamma, phi2, norm)
+        };
+        // Each output's rate: gamma_k, or gamma / (epsilon + |zeta_j|) per output (then
+        // gamma_k = gamma). With every rate gamma_k this is the scalar law, to the bit.
+        let rates: Vec<f64> = zeta
+            .iter()
+            .map(|z| {
+                if r.has(Modification::OutputErrorNormalized) {
+                    gamma / (r.epsilon + z.abs())
+                } else {
+                    gamma
+                }
+            })
+            .collect();
         let leak = r.leakage(nu, norm);
         let credit = (!self.visits.is_empty()).then(|| {
             let sum: f64 = (0..cells.len())
@@ -490,18 +512,18 @@ impl WholeRow {
         let (mut support, mut fs) = (Vec::new(), Vec::new());
         for l in (0..cells.len()).filter(|&l| mult[l] > 0) {
             let (cell, phi) = (cells[l] as usize, f64::from(mult[l]) * cb);
-            let g = match credit {
+            let g: Vec<f64> = match credit {
                 Some(scale) => {
                     let v = &mut self.visits[cell];
-                    let share = gamma * scale / (f64::from(*v) + 1.0);
+                    let visits = f64::from(*v) + 1.0;
                     *v = v.saturating_add(1);
-                    share
+                    rates.iter().map(|&rj| rj * scale / visits).collect()
                 }
-                None => gamma,
+                None => rates.clone(),
             };
             let f: Vec<f64> = (0..k)
                 .map(|j| {
-                    let wj = w[cell * k + j];
+                    let (wj, g) = (w[cell * k + j], g[j]);
                     match &grad {
                         None => g * (phi * zeta[j] - leak * wj),
                         Some(d) => g * (phi * zeta[j] - leak * wj - r.smoothing * d[l * k + j]),
@@ -518,9 +540,9 @@ impl WholeRow {
         }
         if let Some(gain) = r.output_smoothing_gain() {
             if let Some(prev) = &self.previous {
-                let push = gamma * gain * cb * cb;
-                let entered: Vec<f64> = change.iter().map(|&d| -push * d).collect();
-                let left: Vec<f64> = change.iter().map(|&d| push * d).collect();
+                let push: Vec<f64> = rates.iter().map(|&rj| rj * gain * cb * cb).collect();
+                let entered: Vec<f64> = change.iter().zip(&push).map(|(&d, &p)| -p * d).collect();
+                let left: Vec<f64> = change.iter().zip(&push).map(|(&d, &p)| p * d).collect();
                 for (&now, &before) in cells.iter().zip(prev) {
                     if now == before {
                         continue;
@@ -567,6 +589,58 @@ impl WholeRow {
             }
         }
         c.set_weights(&w).unwrap();
+    }
+}
+
+#[test]
+fn the_learning_norm_and_the_per_output_rate_reduce_to_the_rates_they_refine() {
+    // With every output learning the learning outputs' norm is the whole norm: the same bits as
+    // error_normalized. With one output learning, that output's own error is that norm: the
+    // per-output rate gives the same bits as the learning norm (sqrt(z^2) = |z| exactly), for
+    // every rule and with the terms that take the rate (output smoothing, credit).
+    let base = "output_smoothing+projection+credit";
+    let r = |extra: &str| Robust::from_names(&format!("{base}+{extra}"), 0.0, 0.5, 2.0, 0.1);
+    let (whole, learning, per_output) = (
+        r("error_normalized").unwrap(),
+        r("learning_error_normalized").unwrap(),
+        r("output_error_normalized").unwrap(),
+    );
+    for rule in UpdateRule::ALL {
+        for (a, b, learn) in [
+            (whole, learning, [true; 3]),
+            (learning, per_output, [false, true, false]),
+        ] {
+            let (mut c, mut d) = (small(), small());
+            seeded_weights(&mut c);
+            seeded_weights(&mut d);
+            let mut act = c.active_cells();
+            let mut la = Learner::with_robust(rule, a, &c).unwrap();
+            let mut lb = Learner::with_robust(rule, b, &d).unwrap();
+            for t in 0..12 {
+                let x = [0.5 + 0.3 * (0.7 * t as f64).sin(), 0.4 + 0.01 * t as f64];
+                c.index(&x, &mut act).unwrap();
+                let z = [0.3 + 0.1 * (t as f64).sin(), -0.5, 0.2 * (t as f64).cos()];
+                la.update(&mut c, &act, &z, 0.2, 0.0, 0.02, &learn).unwrap();
+                lb.update(&mut d, &act, &z, 0.2, 0.0, 0.02, &learn).unwrap();
+            }
+            assert_eq!(
+                c.weights(),
+                d.weights(),
+                "{rule:?} {} {}",
+                a.name(),
+                b.name()
+            );
+        }
+        // With a mask, the learning norm is not the whole norm: the weights differ.
+        let (mut c, mut d) = (small(), small());
+        let mut act = c.active_cells();
+        let mut la = Learner::with_robust(rule, whole, &c).unwrap();
+        let mut lb = Learner::with_robust(rule, learning, &d).unwrap();
+        c.index(&[0.5, 0.4], &mut act).unwrap();
+        let (z, learn) = ([2.0, -0.5, 0.2], [false, true, true]);
+        la.update(&mut c, &act, &z, 0.2, 0.0, 0.02, &learn).unwrap();
+        lb.update(&mut d, &act, &z, 0.2, 0.0, 0.02, &learn).unwrap();
+        assert_ne!(c.weights(), d.weights(), "{rule:?}");
     }
 }
 
@@ -659,6 +733,44 @@ fn the_span_gives_the_whole_row_bits_for_every_mask_rule_and_modification() {
                         });
                     // Nothing learns: nothing moves. Something learns: the weights move.
                     assert_eq!(moved == 0, bits == 0, "{rule:?} {} {bits:b}", robust.name());
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_learning_norm_and_the_per_output_rate_give_the_whole_row_bits_for_every_mask() {
+    // WholeRow forms the rates from their formulas (the learning outputs' norm from the
+    // caller's mask, each output's rate from its own error), on every column.
+    let mut rng = Lcg(9);
+    let cases = [
+        ("output_smoothing+projection+learning_error_normalized", 0.0),
+        ("output_smoothing+projection+output_error_normalized", 0.0),
+        (
+            "output_smoothing+projection+output_error_normalized+anti_windup",
+            0.0,
+        ),
+        ("smoothing+output_error_normalized+credit", 0.0),
+        ("deadzone+learning_error_normalized+e_mod", 0.9),
+        (
+            "output_smoothing+learning_error_normalized+anti_windup",
+            0.0,
+        ),
+    ];
+    for k in [3, 6, 7] {
+        for bits in 0..1u32 << k {
+            let learn: Vec<bool> = (0..k).map(|j| bits >> j & 1 == 1).collect();
+            for rule in UpdateRule::ALL {
+                for (names, deadzone) in cases {
+                    let robust = Robust::from_names(names, deadzone, 0.25, 2.0, 0.1).unwrap();
+                    let moved =
+                        span_matches_whole_row(k, rule, robust, &mut rng, 6, &mut |_, _| {
+                            learn.clone()
+                        });
+                    if bits == 0 || !robust.has(Modification::AntiWindup) {
+                        assert_eq!(moved == 0, bits == 0, "{rule:?} {names} {bits:b}");
+                    }
                 }
             }
         }

@@ -331,9 +331,11 @@ impl PyCmac {
     /// (neighbouring active weights pulled together with gain ``smoothing``),
     /// ``"output_smoothing"`` (the output's change between consecutive calls penalised with
     /// gain ``smoothing``), ``"normalized"`` (rate ``gamma / (epsilon + ||phi||^2)``),
-    /// ``"error_normalized"`` (rate ``gamma / (epsilon + ||zeta||)``) or ``"credit"`` (each
-    /// cell's share by how often it was updated); ``||zeta||`` is the Euclidean norm of all
-    /// of zeta. ``"anti_windup"`` suspends output ``j``'s update while the torque it drives
+    /// ``"error_normalized"`` (rate ``gamma / (epsilon + ||zeta||)``),
+    /// ``"learning_error_normalized"`` (rate ``gamma / (epsilon + ||zeta_L||)``, the norm over
+    /// the outputs that ``learn``), ``"output_error_normalized"`` (output ``j``'s rate
+    /// ``gamma / (epsilon + |zeta_j|)``) or ``"credit"`` (each cell's share by how often it
+    /// was updated); ``||zeta||`` is the Euclidean norm of all of zeta. ``"anti_windup"`` suspends output ``j``'s update while the torque it drives
     /// is saturated and the update would deepen the saturation: ``saturation`` gives, per
     /// output, the sign of that saturation (+1 at +u_max, -1 at -u_max, 0 inside; None:
     /// nothing saturated), and output ``j`` is suspended when ``saturation[j] * zeta[j] < 0``.
