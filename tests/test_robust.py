@@ -560,6 +560,15 @@ def test_tune_preset_scores_the_candidates(tmp_path):
     assert res["seed"] == longrun.TUNING_SEED != 0
 
 
+def test_the_rate_candidates_are_valid_and_measured_on_plants_of_their_own():
+    assert longrun.RATE_TUNING_SEED not in (0, longrun.TUNING_SEED)
+    for label, (mods, ch) in longrun.RATE_CANDIDATES.items():
+        for n in (2, 4):
+            cfg = longrun.candidate_config(n, mods, ch)
+            assert set(mods) <= set(cfg.robust_names) and cfg.epsilon == ch["epsilon"], label
+    assert "error_normalized eps 0.1, gamma 0.2" in longrun.RATE_CANDIDATES  # the reference
+
+
 # The robust preset (output smoothing, projection, error-normalised rate) on experiment 4 and
 # the calibrated plant, 5 trials: per-trial RMS (deg) and max |w|. Measured at 3cedd4a; re-pin
 # here after a change of the plant's or the network's last bits. The long runs behind the

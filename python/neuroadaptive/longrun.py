@@ -74,6 +74,28 @@ CANDIDATES: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
     "credit, gamma 0.2": (("credit",), {"gamma": 0.2}),
 }
 
+#: The seed of the plants the rate candidates of `RATE_CANDIDATES` are measured on: neither
+#: `TUNING_SEED` (the previous round chose the preset on those) nor the Monte Carlo's 0, and
+#: no plant named in issue 18.
+RATE_TUNING_SEED = 1800
+#: The normalised rates measured side by side with `tune_preset(6, candidates=RATE_CANDIDATES,
+#: seed=RATE_TUNING_SEED)` (CLI: `neuroadaptive longrun --tune-preset --candidates rates`):
+#: the preset's `error_normalized` (the norm of the whole zeta), the norm over the learning
+#: outputs, and the rate per output, each at the preset's (gamma, epsilon) = (0.2, 0.1) and at
+#: twice gamma (a larger bounded step, twice the rate at zero error).
+RATE_CANDIDATES: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
+    "error_normalized eps 0.1, gamma 0.2": (("error_normalized",),
+                                            {"gamma": 0.2, "epsilon": 0.1}),
+    "learning_error_normalized eps 0.1, gamma 0.2": (("learning_error_normalized",),
+                                                     {"gamma": 0.2, "epsilon": 0.1}),
+    "learning_error_normalized eps 0.1, gamma 0.4": (("learning_error_normalized",),
+                                                     {"gamma": 0.4, "epsilon": 0.1}),
+    "output_error_normalized eps 0.1, gamma 0.2": (("output_error_normalized",),
+                                                   {"gamma": 0.2, "epsilon": 0.1}),
+    "output_error_normalized eps 0.1, gamma 0.4": (("output_error_normalized",),
+                                                   {"gamma": 0.4, "epsilon": 0.1}),
+}
+
 
 def trials_to(rms_deg: Sequence[float], level: float) -> int | None:
     """The 1-based first trial whose RMS is at most `level` (None: never)."""
