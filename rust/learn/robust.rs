@@ -215,33 +215,6 @@ impl Modification {
     }
 }
 
-/// The pairs of modifications that set the same part of the update and so do not compose:
-/// the two smoothings (one gain), the normalised rates (one rate, one `epsilon`).
-const RATE_PAIRS: [(Modification, Modification); 7] = [
-    (Modification::Smoothing, Modification::OutputSmoothing),
-    (Modification::Normalized, Modification::ErrorNormalized),
-    (
-        Modification::Normalized,
-        Modification::LearningErrorNormalized,
-    ),
-    (
-        Modification::Normalized,
-        Modification::OutputErrorNormalized,
-    ),
-    (
-        Modification::ErrorNormalized,
-        Modification::LearningErrorNormalized,
-    ),
-    (
-        Modification::ErrorNormalized,
-        Modification::OutputErrorNormalized,
-    ),
-    (
-        Modification::LearningErrorNormalized,
-        Modification::OutputErrorNormalized,
-    ),
-];
-
 /// The separator of composed names (`"output_smoothing+projection"`).
 pub const SEPARATOR: char = '+';
 
@@ -394,8 +367,15 @@ impl Robust {
 
     /// Checks the parameters and the composition; the error names the field.
     pub fn validate(&self) -> Result<()> {
-        for (a, b) in RATE_PAIRS {
-            if self.has(a) && self.has(b) {
+        // Two modifications that share a parameter set the same part of the update (the two
+        // smoothings one gain, the normalised rates one rate and one `epsilon`).
+        let all = Modification::ALL;
+        for (i, &a) in all.iter().enumerate() {
+            for &b in &all[i + 1..] {
+                let shared = a.parameter().is_some() && a.parameter() == b.parameter();
+                if !(shared && self.has(a) && self.has(b)) {
+                    continue;
+                }
                 return Err(Error::invalid(
                     "robust",
                     format!(

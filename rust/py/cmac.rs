@@ -335,10 +335,11 @@ impl PyCmac {
     /// ``"learning_error_normalized"`` (rate ``gamma / (epsilon + ||zeta_L||)``, the norm over
     /// the outputs that ``learn``), ``"output_error_normalized"`` (output ``j``'s rate
     /// ``gamma / (epsilon + |zeta_j|)``) or ``"credit"`` (each cell's share by how often it
-    /// was updated); ``||zeta||`` is the Euclidean norm of all of zeta. ``"anti_windup"`` suspends output ``j``'s update while the torque it drives
-    /// is saturated and the update would deepen the saturation: ``saturation`` gives, per
-    /// output, the sign of that saturation (+1 at +u_max, -1 at -u_max, 0 inside; None:
-    /// nothing saturated), and output ``j`` is suspended when ``saturation[j] * zeta[j] < 0``.
+    /// was updated); ``||zeta||`` is the Euclidean norm of all of zeta. ``"anti_windup"``
+    /// suspends output ``j``'s update while the torque it drives is saturated and the update
+    /// would deepen the saturation: ``saturation`` gives, per output, the sign of that
+    /// saturation (+1 at +u_max, -1 at -u_max, 0 inside; None: nothing saturated), and output
+    /// ``j`` is suspended when ``saturation[j] * zeta[j] < 0``.
     #[pyo3(signature = (x, zeta, gamma, nu, learn = None, *, robust = None, deadzone = 0.0, w_max = 0.0, smoothing = 0.0, epsilon = 0.0, saturation = None))]
     #[allow(clippy::too_many_arguments)]
     fn delta_update(
