@@ -506,6 +506,8 @@ def test_longrun_writes_its_report(tmp_path):
     for r in data["experiments"]["4"]:
         assert len(r["rms_deg"]) == 12 and r["verdict"]
     assert len(data["montecarlo"]) == 2
+    # The Monte Carlo draws the plants; the variant keeps its own filter cutoff.
+    assert "payload" in data["montecarlo"][0] and "filter_omega_f" not in data["montecarlo"][0]
     for name in ("longrun.md", "longrun.json", "longrun-rms.png", "longrun-weights.png",
                  "longrun-montecarlo.png"):
         assert (tmp_path / name).stat().st_size > 0
@@ -517,6 +519,16 @@ def test_longrun_writes_its_report(tmp_path):
         again = longrun.longrun(tmp_path, trials=12, draws=2, mc_trials=4, experiments=(4,),
                                 executor=ex)
     assert again["experiments"] == data["experiments"]
+
+
+def test_montecarlo_can_draw_the_filter_cutoff_too():
+    with ThreadPoolExecutor(2) as ex:
+        plants = longrun.montecarlo(2, 2, seed=3, executor=ex)
+        both = longrun.montecarlo(2, 2, seed=3, executor=ex, distributions=UNCERTAIN)
+    cutoffs = [r["filter_omega_f"] for r in both]
+    assert all(2 * math.pi * 12.5 <= w <= 2 * math.pi * 25.0 for w in cutoffs)
+    assert len(set(cutoffs)) == 2 and "filter_omega_f" not in plants[0]
+    assert all(r["baseline_rms_deg"] > 0 and not r["baseline_diverged"] for r in plants + both)
 
 
 def test_cli_run_prints_drift_and_longrun_writes(tmp_path, capsys):
@@ -592,6 +604,29 @@ def test_the_cli_offers_the_tests_of_tune_preset():
         build_parser().parse_args(["longrun", "--out", "x", "--test", "lasts"])
 
 
+def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran():
+    for n in (2, 4):
+        exp = paper.experiment(n)
+        # Each kappa candidate: the 25 Hz cutoff and smoothing kappa / h^2, the preset's rate.
+        for mods, ch in longrun.KAPPA_CANDIDATES.values():
+            cfg = longrun.candidate_config(n, mods, ch)
+            assert cfg.filter_omega_f == 2.0 * math.pi * 25.0
+            assert cfg.smoothing == pytest.approx(ch["kappa"] * exp.frequency_hz**2)
+        # The candidate at kappa = 1e-2 is the preset itself, to the bit.
+        chosen = longrun.KAPPA_CANDIDATES[
+            "error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa 0.01"]
+        assert paper.ROBUST["kappa"] == chosen[1]["kappa"]
+        assert longrun.candidate_config(n, *chosen) == paper.variant(exp, "robust")
+        # The first rounds keep the variant they ran on: kappa 2e-3 at the default filter.
+        first = longrun.candidate_config(
+            n, *longrun.CANDIDATES["error_normalized eps 0.1, gamma 0.2"])
+        assert first == paper.variant(exp, "robust", kappa=2e-3, filter_hz=None)
+        assert first.filter_omega_f == exp.filter_omega_f
+    from neuroadaptive.cli import build_parser
+    args = build_parser().parse_args(["longrun", "--out", "x", "--candidates", "kappa"])
+    assert args.candidates == "kappa"
+
+
 def test_the_rate_candidates_are_valid_and_measured_on_plants_of_their_own():
     assert longrun.RATE_TUNING_SEED not in (0, longrun.TUNING_SEED)
     for label, (mods, ch) in longrun.RATE_CANDIDATES.items():
@@ -601,14 +636,15 @@ def test_the_rate_candidates_are_valid_and_measured_on_plants_of_their_own():
     assert "error_normalized eps 0.1, gamma 0.2" in longrun.RATE_CANDIDATES  # the reference
 
 
-# The robust preset (output smoothing, projection, error-normalised rate) on experiment 4 and
-# the calibrated plant, 5 trials: per-trial RMS (deg) and max |w|. Measured at 3cedd4a; re-pin
-# here after a change of the plant's or the network's last bits. The long runs behind the
-# preset are `neuroadaptive longrun` and benches/soak.py, not CI.
-PRESET_PINNED = ([1.296262556859192, 1.082087627783068, 0.8165072443049849,
-                  0.6257406453803109, 0.46217805419134145],
-                 [0.05011042623600562, 0.08949577973454277, 0.12416120684853164,
-                  0.15133699721024998, 0.172792823124296])
+# The robust preset (output smoothing, projection, error-normalised rate, the 25 Hz filter) on
+# experiment 4 and the calibrated plant, 5 trials: per-trial RMS (deg) and max |w|. Re-pinned for
+# the preset's 25 Hz filter and kappa = 1e-2 (before: 3cedd4a's 12.5 Hz and 2e-3); re-pin here
+# after a change of the plant's or the network's last bits. The long runs behind the preset are
+# `neuroadaptive longrun` and benches/soak.py, not CI.
+PRESET_PINNED = ([1.2868652585463607, 1.1996970021236164, 1.0798651462074205,
+                  0.986806143790418, 0.8997795663299283],
+                 [0.030086578761901017, 0.0499369293949324, 0.06578191475883507,
+                  0.07799710190760391, 0.09138002299724376])
 
 
 def test_the_robust_preset_learns_fast_inside_its_bound():
@@ -617,7 +653,8 @@ def test_the_robust_preset_learns_fast_inside_its_bound():
     res = na.run(cfg, trials=len(rms))
     assert res.rms_deg.tolist() == rms and res.max_weight.tolist() == w
     assert res.max_weight.max() < cfg.w_max  # the projection has not acted
-    assert rms[-1] < 0.5 * rms[0]  # it halves its first trial's error within 5 trials
+    assert np.all(np.diff(rms) < 0)  # it learns from every trial
+    assert rms[-1] < 0.75 * rms[0]  # and loses a quarter of its first trial's error in 5
 
 
 # Issue 18's hardest plant: rotor viscous friction (4.0, 1.5) N m s/rad, no Coulomb.
@@ -625,15 +662,20 @@ HEAVY_FRICTION = {"plant": "calibrated", "rotor_viscous": (4.0, 1.5),
                   "rotor_coulomb": (0.0, 0.0)}
 
 
-def test_the_filter_cutoff_is_a_robust_parameter_that_keeps_the_preset():
+def test_the_filter_cutoff_is_a_robust_parameter_of_the_preset():
     cfg = paper.experiment(4, plant="calibrated")
     robust = paper.variant(cfg, "robust")
-    assert paper.variant(cfg, "robust", filter_hz=None) == robust
+    # The preset's cutoff is section 4.1's text, 25 Hz, for the fast loop and the network.
+    assert paper.ROBUST["filter_hz"] == 25.0
+    assert robust.filter_omega_f == 2.0 * math.pi * 25.0 != cfg.filter_omega_f
+    assert paper.variant(cfg, "robust", filter_hz=25.0) == robust
     assert paper.variant_changes(cfg, "robust") == paper.robust_changes(cfg)
-    fast = paper.variant(cfg, "robust", filter_hz=25.0)
-    assert fast.filter_omega_f == pytest.approx(50.0 * math.pi)
-    assert fast.replace(filter_omega_f=cfg.filter_omega_f) == robust
-    assert [c.field for c in paper.robust_changes(cfg, filter_hz=25.0)][-1] == "filter_omega_f"
+    assert [c.field for c in paper.robust_changes(cfg)][-1] == "filter_omega_f"
+    # None keeps cfg's own filter (the formula's 12.5 Hz) and changes nothing else.
+    own = paper.variant(cfg, "robust", filter_hz=None)
+    assert own.filter_omega_f == cfg.filter_omega_f
+    assert own.replace(filter_omega_f=robust.filter_omega_f) == robust
+    assert "filter_omega_f" not in [c.field for c in paper.robust_changes(cfg, filter_hz=None)]
     # Every robust keyword passes through variant().
     assert paper.variant(cfg, "robust", kappa=1e-3).smoothing == pytest.approx(
         1e-3 * cfg.frequency_hz**2)
@@ -677,7 +719,8 @@ def test_the_filter_candidates_are_judged_on_plants_alone_against_their_own_base
     assert longrun.FILTER_TUNING_SEED not in (0, longrun.TUNING_SEED, longrun.RATE_TUNING_SEED)
     assert "filter_omega_f" not in longrun.PLANT_UNCERTAIN
     assert set(longrun.PLANT_UNCERTAIN) | {"filter_omega_f"} == set(UNCERTAIN)
-    omegas = [ch["filter_omega_f"] for _, ch in longrun.FILTER_CANDIDATES.values()]
+    omegas = [longrun.candidate_config(4, m, ch).filter_omega_f
+              for m, ch in longrun.FILTER_CANDIDATES.values()]
     assert omegas[0] == paper.experiment(4).filter_omega_f  # the default is a candidate
     assert omegas[-1] == pytest.approx(50.0 * math.pi)  # the text's 25 Hz
     cands = {k: longrun.FILTER_CANDIDATES[k] for k in list(longrun.FILTER_CANDIDATES)[::2]}
@@ -690,5 +733,7 @@ def test_the_filter_candidates_are_judged_on_plants_alone_against_their_own_base
     # The same drawn plant, each candidate's baseline run with its own filter cutoff.
     assert slow["sample"] == fast["sample"]
     assert slow["baseline_rms_deg"] != fast["baseline_rms_deg"]
-    for i in range(2):
-        assert (tmp_path / f"preset-exp4-baseline-{i}.csv").exists()
+    # The default cutoff's candidate has the experiment's own loop: the common baseline.
+    assert (tmp_path / "preset-exp4-baseline.csv").exists()
+    assert not (tmp_path / "preset-exp4-baseline-0.csv").exists()
+    assert (tmp_path / "preset-exp4-baseline-1.csv").exists()

@@ -112,6 +112,8 @@ def _longrun(args: argparse.Namespace) -> int:
                 "rates": (longrun.RATE_CANDIDATES, longrun.RATE_TUNING_SEED, None),
                 "filters": (longrun.FILTER_CANDIDATES, longrun.FILTER_TUNING_SEED,
                             longrun.PLANT_UNCERTAIN),
+                "kappa": (longrun.KAPPA_CANDIDATES, longrun.FILTER_TUNING_SEED,
+                          longrun.PLANT_UNCERTAIN),
             }[args.candidates]
             res = longrun.tune_preset(
                 args.draws or 6, args.preset_trials, executor=executor, out=out,
@@ -486,15 +488,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="measure the learning-rate candidates side by side on plants drawn "
                          "with longrun.TUNING_SEED (--draws plants, 150 trials; writes "
                          "tune_preset.json): the procedure behind paper.ROBUST's rate")
-    lr.add_argument("--candidates", choices=("preset", "rates", "filters"), default="preset",
+    lr.add_argument("--candidates", choices=("preset", "rates", "filters", "kappa"),
+                    default="preset",
                     help="with --tune-preset: longrun.CANDIDATES on longrun.TUNING_SEED's "
                          "plants (preset), the normalised rates longrun.RATE_CANDIDATES on "
                          "longrun.RATE_TUNING_SEED's (rates), or the velocity filter's cutoffs "
                          "longrun.FILTER_CANDIDATES on longrun.FILTER_TUNING_SEED's plants of "
-                         "longrun.PLANT_UNCERTAIN (filters)")
+                         "longrun.PLANT_UNCERTAIN (filters), or kappa at the 25 Hz cutoff "
+                         "longrun.KAPPA_CANDIDATES on the same plants (kappa)")
     lr.add_argument("--test", choices=("learns", "strict"), default="learns",
                     help="with --tune-preset: count a run that learns (the rule behind the "
-                         "preset), or (strict) one that learns and lasts")
+                         "preset's rate), or (strict) one that learns and lasts (the rule "
+                         "behind its filter cutoff and kappa)")
     lr.add_argument("--preset-trials", type=int, default=150,
                     help="with --tune-preset: trials per run (the strict test judges the "
                          "lasting over all of them)")

@@ -61,17 +61,24 @@ LEARNS: dict[str, Any] = {"fraction": 0.25, "trials": 150}
 #: The seed of the plants `tune_preset` draws from `sweep.UNCERTAIN`: not the Monte Carlo's
 #: (`montecarlo(seed=0)`), so the preset is never judged on the plants it was chosen on.
 TUNING_SEED = 1000
+#: A `tune_preset` candidate set: label -> (modifications added to output smoothing and the
+#: projection, changes: `paper.robust_changes`' `kappa` and `filter_hz`, then config fields).
+Candidates = dict[str, tuple[tuple[str, ...], dict[str, Any]]]
+#: The `robust` variant the first rounds of `tune_preset` (the rate, then the filter) were
+#: measured on: output smoothing with kappa = 2e-3 at the default 12.5 Hz filter. Their
+#: candidates keep it, so that each round reruns as it ran.
+FIRST_ROUNDS: dict[str, Any] = {"kappa": 2e-3, "filter_hz": None}
 #: The candidates `tune_preset` measures side by side, each on top of the `robust` variant
-#: (output smoothing with kappa = 2e-3 / h^2 and the projection bound of `paper.robust_changes`):
-#: label -> (modifications added to output smoothing and the projection, {field: value}).
+#: (`FIRST_ROUNDS`' smoothing and the projection bound of `paper.robust_changes`).
 #: `gamma` is the delta rule's (an integrated rule takes gamma / h). `error_normalized`'s rate
 #: is gamma / (epsilon + ||zeta||): at zero error gamma / epsilon.
-CANDIDATES: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
-    "fixed gamma 0.2": ((), {"gamma": 0.2}),
+CANDIDATES: Candidates = {
+    "fixed gamma 0.2": ((), {**FIRST_ROUNDS, "gamma": 0.2}),
     "error_normalized eps 0.1, gamma 0.2": (("error_normalized",),
-                                            {"gamma": 0.2, "epsilon": 0.1}),
-    "nlms eps 1e-4, gamma 0.004": (("normalized",), {"gamma": 0.004, "epsilon": 1e-4}),
-    "credit, gamma 0.2": (("credit",), {"gamma": 0.2}),
+                                            {**FIRST_ROUNDS, "gamma": 0.2, "epsilon": 0.1}),
+    "nlms eps 1e-4, gamma 0.004": (("normalized",),
+                                   {**FIRST_ROUNDS, "gamma": 0.004, "epsilon": 1e-4}),
+    "credit, gamma 0.2": (("credit",), {**FIRST_ROUNDS, "gamma": 0.2}),
 }
 
 #: The selection tests of `tune_preset`: a run counts if it learns, or (strict) learns and lasts.
@@ -87,17 +94,12 @@ RATE_TUNING_SEED = 1800
 #: the preset's `error_normalized` (the norm of the whole zeta), the norm over the learning
 #: outputs, and the rate per output, each at the preset's (gamma, epsilon) = (0.2, 0.1) and at
 #: twice gamma (a larger bounded step, twice the rate at zero error).
-RATE_CANDIDATES: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
-    "error_normalized eps 0.1, gamma 0.2": (("error_normalized",),
-                                            {"gamma": 0.2, "epsilon": 0.1}),
-    "learning_error_normalized eps 0.1, gamma 0.2": (("learning_error_normalized",),
-                                                     {"gamma": 0.2, "epsilon": 0.1}),
-    "learning_error_normalized eps 0.1, gamma 0.4": (("learning_error_normalized",),
-                                                     {"gamma": 0.4, "epsilon": 0.1}),
-    "output_error_normalized eps 0.1, gamma 0.2": (("output_error_normalized",),
-                                                   {"gamma": 0.2, "epsilon": 0.1}),
-    "output_error_normalized eps 0.1, gamma 0.4": (("output_error_normalized",),
-                                                   {"gamma": 0.4, "epsilon": 0.1}),
+RATE_CANDIDATES: Candidates = {
+    f"{rule} eps 0.1, gamma {gamma:g}": ((rule,), {**FIRST_ROUNDS, "gamma": gamma,
+                                                   "epsilon": 0.1})
+    for rule, gamma in (("error_normalized", 0.2), ("learning_error_normalized", 0.2),
+                        ("learning_error_normalized", 0.4), ("output_error_normalized", 0.2),
+                        ("output_error_normalized", 0.4))
 }
 
 
@@ -112,18 +114,29 @@ FILTER_TUNING_SEED = 1818
 #: 25 Hz, and their midpoint. The cutoff is the controller's, not the plant's, so the plants
 #: are drawn from `PLANT_UNCERTAIN` and each candidate is judged against the baseline with its
 #: own filter.
-FILTER_CANDIDATES: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
+FILTER_CANDIDATES: Candidates = {
     f"error_normalized eps 0.1, gamma 0.2, filter {hz:g} Hz": (
-        ("error_normalized",), {"gamma": 0.2, "epsilon": 0.1,
-                                "filter_omega_f": 2.0 * math.pi * hz})
+        ("error_normalized",), {**FIRST_ROUNDS, "filter_hz": hz, "gamma": 0.2, "epsilon": 0.1})
     for hz in (12.5, 18.75, 25.0)
+}
+#: kappa at the 25 Hz cutoff that `FILTER_CANDIDATES` chose (the better-damped loop changes
+#: how much smoothing the learning needs), under the preset's rate, measured with
+#: `tune_preset(6, 500, candidates=KAPPA_CANDIDATES, seed=FILTER_TUNING_SEED,
+#: distributions=PLANT_UNCERTAIN, test="strict")` (CLI: `neuroadaptive longrun --tune-preset
+#: --candidates kappa --test strict --preset-trials 500`): the plants of the filter round, 500
+#: trials so that "lasts" sees a long run. Its choice is `paper.ROBUST`'s kappa.
+KAPPA_CANDIDATES: Candidates = {
+    f"error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa {k:g}": (
+        ("error_normalized",), {"kappa": k, "filter_hz": 25.0, "gamma": 0.2, "epsilon": 0.1})
+    for k in (2e-3, 5e-3, 1e-2, 2e-2)
 }
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
     k: v for k, v in UNCERTAIN.items() if k != "filter_omega_f"}
 #: The fields of a `tune_preset` candidate that change the loop without the network too: a
-#: candidate that sets one is judged against the baseline with it.
+#: candidate whose config differs from the experiment's in one is judged against the baseline
+#: with it.
 LOOP_FIELDS = ("filter_omega_f", "filter_zeta", "lambda_", "g1", "g2", "g3")
 
 
@@ -133,12 +146,14 @@ def trials_to(rms_deg: Sequence[float], level: float) -> int | None:
 
 
 def candidate_config(n: int, modifications: Sequence[str],
-                     changes: dict[str, float]) -> ExperimentConfig:
+                     changes: dict[str, Any]) -> ExperimentConfig:
     """Experiment `n` in the `robust` variant with a `tune_preset` candidate: output smoothing,
-    the projection bound, plus `modifications`, and `changes` (a delta-rule `gamma` becomes
-    gamma / h for an integrated rule)."""
-    cfg = paper.variant(paper.experiment(n), "robust")
+    the projection bound, plus `modifications`, and `changes`: the variant's own `kappa` and
+    `filter_hz` (`paper.robust_changes`; absent: `paper.ROBUST`'s), then config fields (a
+    delta-rule `gamma` becomes gamma / h for an integrated rule)."""
     ch = dict(changes)
+    preset = {k: ch.pop(k) for k in ("kappa", "filter_hz") if k in ch}
+    cfg = paper.variant(paper.experiment(n), "robust", **preset)
     if "gamma" in ch and cfg.update != "delta":
         ch["gamma"] = ch["gamma"] * cfg.frequency_hz
     return cfg.replace(robust=("output_smoothing", "projection", *modifications),
@@ -153,22 +168,24 @@ def _check_test(test: str) -> None:
 
 def tune_preset(draws: int = 6, trials: int = LEARNS["trials"], *,
                 experiments: Sequence[int] = EXPERIMENTS, seed: int = TUNING_SEED,
-                candidates: dict[str, tuple[tuple[str, ...], dict[str, float]]] | None = None,
+                candidates: Candidates | None = None,
                 distributions: Mapping[str, tuple[str, float, float]] | None = None,
                 executor: Executor | Any | None = None,
                 out: str | os.PathLike[str] | None = None,
                 progress: bool = False, test: str = "learns") -> dict[str, Any]:
-    """The procedure behind `paper.ROBUST`'s learning rate: every candidate (`CANDIDATES`) on
-    `draws` plants drawn from `sweep.UNCERTAIN` with `seed` (never the Monte Carlo's), for each
+    """The procedure behind `paper.ROBUST`'s rate, filter cutoff and kappa: every candidate
+    (`CANDIDATES`, `RATE_CANDIDATES`, `FILTER_CANDIDATES`, `KAPPA_CANDIDATES`) on `draws`
+    plants drawn from `sweep.UNCERTAIN` with `seed` (never the Monte Carlo's), for each
     experiment, `trials` trials, beside each plant's baseline. Selection: the candidate whose
     runs pass `test` on the most (plant, experiment) pairs, without a divergence; ties go to the
     lower median of the last trial's RMS over the baseline. `test` is "learns" (`LEARNS`: at
-    most 0.25 x the baseline within the trials; the rule that chose today's preset) or "strict"
-    (`draw_verdict`'s `passes`: it learns within `LEARNS`' trials and lasts over all `trials`,
-    so a run that touches a quarter and climbs back does not count). A candidate that sets a
-    `LOOP_FIELDS` field is judged against the baseline with that field. `distributions`
-    replaces `sweep.UNCERTAIN` (None: it). Returns every run's numbers, each candidate's counts
-    of both tests and the choice (its label)."""
+    most 0.25 x the baseline within the trials; the rule of the round that chose the rate) or
+    "strict" (`draw_verdict`'s `passes`: it learns within `LEARNS`' trials and lasts over all
+    `trials`, so a run that touches a quarter and climbs back does not count; the rule of the
+    filter and kappa rounds). A candidate whose config differs from the experiment's in a
+    `LOOP_FIELDS` field is judged against the baseline with it. `distributions` replaces
+    `sweep.UNCERTAIN` (None: it). Returns every run's numbers, each candidate's counts of both
+    tests and the choice (its label)."""
     _check_test(test)  # before any work
     candidates = CANDIDATES if candidates is None else candidates
     resources: list[Any] = []
@@ -190,7 +207,8 @@ def tune_preset(draws: int = 6, trials: int = LEARNS["trials"], *,
             common = baselines(plain, f"preset-exp{n}-baseline")
             for i, (label, (mods, ch)) in enumerate(candidates.items()):
                 cfg = candidate_config(n, mods, ch)
-                loop = {k: v for k, v in ch.items() if k in LOOP_FIELDS}
+                loop = {k: getattr(cfg, k) for k in LOOP_FIELDS
+                        if getattr(cfg, k) != getattr(plain, k)}
                 base = (baselines(plain.replace(**loop), f"preset-exp{n}-baseline-{i}")
                         if loop else common)
                 table = sweep(cfg, trials=trials, samples=draws, seed=seed, executor=executor,
@@ -480,22 +498,27 @@ def draw_verdict(cfg: ExperimentConfig, row: dict[str, Any],
 
 
 def montecarlo(draws: int = 20, trials: int = 1000, *, experiment: int = 4, seed: int = 0,
+               distributions: Mapping[str, tuple[str, float, float]] | None = None,
                executor: Executor | Any | None = None, out: str | os.PathLike[str] | None = None,
                progress: bool = False) -> list[dict[str, Any]]:
-    """The `robust` variant of `experiment` on `draws` plants drawn from `sweep.UNCERTAIN`
-    (seeded; per joint: rotor friction, static friction and torque gain; payload, stiffness,
-    filter cutoff), `trials` trials each, beside the baseline (backstepping without the
-    network, 3 trials) on the same draws. Per draw (`draw_verdict`): the drawn values, the
-    baseline, the trials to half and a quarter of it, best, final, trend, max |w| and whether it
-    learns, lasts and passes (both); draws whose baseline diverges are marked."""
+    """The `robust` variant of `experiment` on `draws` plants drawn from `distributions`
+    (None: `PLANT_UNCERTAIN`, the plants of `sweep.UNCERTAIN`, per joint: rotor friction,
+    static friction and torque gain; payload, stiffness; the variant keeps its own filter
+    cutoff; `sweep.UNCERTAIN` draws the cutoff too), seeded, `trials` trials each, beside the
+    baseline (backstepping without the network, 3 trials, the variant's filter) on the same
+    draws. Per draw (`draw_verdict`): the drawn values, the baseline, the trials to half and a
+    quarter of it, best, final, trend, max |w| and whether it learns, lasts and passes (both);
+    draws whose baseline diverges are marked."""
+    distributions = PLANT_UNCERTAIN if distributions is None else distributions
     robust = paper.variant(paper.experiment(experiment), "robust")
     base = robust.replace(network=False, name="baseline")
     folder = Path(out) if out else None
     net = sweep(robust, trials=trials, samples=draws, seed=seed, executor=executor,
-                out=folder / "montecarlo.csv" if folder else None, progress=progress,
-                curves=True)
+                distributions=distributions, curves=True, progress=progress,
+                out=folder / "montecarlo.csv" if folder else None)
     ref = sweep(base, trials=3, samples=draws, seed=seed, executor=executor,
-                out=folder / "montecarlo-baseline.csv" if folder else None, progress=progress)
+                distributions=distributions, progress=progress,
+                out=folder / "montecarlo-baseline.csv" if folder else None)
     rows = []
     for r, b in zip(net, ref, strict=True):
         drawn = {k: r[k] for k in net.drawn}

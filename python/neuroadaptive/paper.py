@@ -143,9 +143,12 @@ VARIANTS = ("as_stated", "learning", "robust")
 #: `neuroadaptive.longrun.tune_preset()` (candidates side by side on plants drawn from
 #: `sweep.UNCERTAIN` with its own seed; rerun with `neuroadaptive longrun --tune-preset --out
 #: DIR`): `modifications` added to the two, with `gamma` (the delta rule's; an integrated rule
-#: takes gamma / h) and `epsilon`.
-ROBUST: dict[str, Any] = {"kappa": 2e-3, "nu": 0.0, "bound_factor": 2.0,
-                          "modifications": ("error_normalized",), "gamma": 0.2, "epsilon": 0.1}
+#: takes gamma / h) and `epsilon`; the velocity filter's cutoff `filter_hz` (section 4.1's text,
+#: not its formula: docs/paper.md#d7-the-velocity-filter) and kappa at that cutoff, both from
+#: `tune_preset`'s strict test on drawn plants (`--candidates filters`, then `kappa`).
+ROBUST: dict[str, Any] = {"kappa": 1e-2, "nu": 0.0, "bound_factor": 2.0,
+                          "modifications": ("error_normalized",), "gamma": 0.2, "epsilon": 0.1,
+                          "filter_hz": 25.0}
 
 
 def weight_bound(cfg: ExperimentConfig, bound_factor: float = ROBUST["bound_factor"]) -> float:
@@ -197,12 +200,12 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
                    modifications: tuple[str, ...] = ROBUST["modifications"],
                    gamma: float = ROBUST["gamma"],
                    epsilon: float = ROBUST["epsilon"],
-                   filter_hz: float | None = None) -> tuple[Change, ...]:
+                   filter_hz: float | None = ROBUST["filter_hz"]) -> tuple[Change, ...]:
     """The `robust` variant's changes for `cfg`: the `learning` changes (its leakage replaced
     by `nu`, its rate by `gamma`), then output smoothing with gain `kappa / h^2`, the projection
     onto |w| <= `weight_bound(cfg, bound_factor)` and `modifications` with `epsilon`.
 
-    `filter_hz` (None: `cfg`'s filter, unchanged) sets the cutoff of section 4.1's velocity
+    `filter_hz` (None: `cfg`'s own filter, unchanged) sets the cutoff of section 4.1's velocity
     filter, `filter_omega_f = 2 pi filter_hz`, for the fast loop and the network alike. The
     filter's lag at the flexible arm's 2.6 Hz mode is what makes the backstepping loop of
     eqs. (56)-(58) unstable on plants with heavy rotor friction, and an unstable fast loop is
@@ -234,7 +237,8 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
         Change("smoothing", kappa / h**2,
                f"kappa / h^2 with kappa = {kappa:g} and h = {h:g} s: the penalty is on the "
                f"output's rate of change (y_k - y_(k-1)) / h, so one kappa serves every rate; "
-               f"kappa from the tuning sweep (neuroadaptive.longrun.tune)."),
+               f"kappa from neuroadaptive.longrun.tune_preset at the preset's filter cutoff "
+               f"(plants drawn with their own seed, the strict test)."),
         Change("w_max", w_max,
                f"|w| <= {w_max:.4g}: the network's output is at most m c w_max = "
                f"{bound_factor:g} x the torque limit u_max = {cfg.u_max:g} N m, a bound the "
@@ -293,7 +297,7 @@ def variant_changes(cfg: ExperimentConfig, name: str,
 
 def variant(cfg: ExperimentConfig, name: str, **params: Any) -> ExperimentConfig:
     """`cfg` in variant `name` (`VARIANTS`), renamed "<name> (<variant>)"; `params` go to
-    `robust_changes` (`paper.variant(cfg, "robust", filter_hz=25.0)`)."""
+    `robust_changes` (`paper.variant(cfg, "robust", filter_hz=None)` keeps `cfg`'s filter)."""
     changes = variant_changes(cfg, name, **params)
     label = name.replace("_", " ")
     return cfg.replace(name=f"{cfg.name} ({label})" if cfg.name else label,
