@@ -3,11 +3,12 @@
 `longrun(out, trials=2000)` runs experiments 2 and 4 (calibrated plant, encoders and velocity
 filter on, only u_k learning) under every robust modification and under sigma-modification at
 nu = 0.001, 0.002, 0.005, 0.01, beside the ideal-sensor run (what the network reaches without
-measurement noise), plus a seeded Monte Carlo of the `robust` variant over `sweep.UNCERTAIN`.
+measurement noise), plus a seeded Monte Carlo of the `robust` variant over `PLANT_UNCERTAIN`.
 Every run goes through `neuroadaptive.sweep` (a local Dask cluster by default, one for the whole
 study; rows stream to CSV files in `out` and a rerun resumes them). Writes `longrun.md`,
-`longrun.json` and figures. `tune()` (kappa and nu) and `tune_preset()` (the learning rate, on
-plants drawn with `TUNING_SEED`) are the rerunnable procedures behind `paper.ROBUST`.
+`longrun.json` and figures. `tune()` (kappa and nu on the calibrated plant) and `tune_preset()`
+(the learning rate, the filter cutoff and kappa at it, on plants drawn with seeds of their own)
+are the rerunnable procedures behind `paper.ROBUST`.
 """
 
 from __future__ import annotations
@@ -614,9 +615,10 @@ def markdown(data: dict[str, Any]) -> str:
         apart = [r for r in mc if r["baseline_diverged"]]
         ok = sum(r["passes"] for r in counted)
         lines += ["## Across plants: Monte Carlo of the robust variant", "",
-                  f"{len(mc)} draws of `sweep.UNCERTAIN` (per joint: rotor viscous and "
-                  f"Coulomb friction, static friction, torque gain; payload, stiffness, filter "
-                  f"cutoff; seed {data['seed']}), experiment 4, {data['mc_trials']} trials "
+                  f"{len(mc)} draws of `longrun.PLANT_UNCERTAIN` (per joint: rotor viscous "
+                  f"and Coulomb friction, static friction, torque gain; payload, stiffness; "
+                  f"the variant's own filter cutoff; seed {data['seed']}), experiment 4, "
+                  f"{data['mc_trials']} trials "
                   f"each. A draw *learns* when it reaches at most {LEARNS['fraction']} x its "
                   f"own baseline (backstepping without the network on the same plant) within "
                   f"{LEARNS['trials']} trials; it *lasts* when it ends within "
