@@ -617,14 +617,20 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
             "error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa 0.01"]
         assert paper.ROBUST["kappa"] == chosen[1]["kappa"]
         assert longrun.candidate_config(n, *chosen) == paper.variant(exp, "robust")
+        # The rates rechecked at that cutoff and kappa: the first is the preset again.
+        rates = list(longrun.PRESET_RATE_CANDIDATES.values())
+        assert longrun.candidate_config(n, *rates[0]) == paper.variant(exp, "robust")
+        assert {m for mods, _ in rates for m in mods} == {
+            "error_normalized", "output_error_normalized", "learning_error_normalized"}
         # The first rounds keep the variant they ran on: kappa 2e-3 at the default filter.
         first = longrun.candidate_config(
             n, *longrun.CANDIDATES["error_normalized eps 0.1, gamma 0.2"])
         assert first == paper.variant(exp, "robust", kappa=2e-3, filter_hz=None)
         assert first.filter_omega_f == exp.filter_omega_f
     from neuroadaptive.cli import build_parser
-    args = build_parser().parse_args(["longrun", "--out", "x", "--candidates", "kappa"])
-    assert args.candidates == "kappa"
+    for name in ("kappa", "preset-rates"):
+        args = build_parser().parse_args(["longrun", "--out", "x", "--candidates", name])
+        assert args.candidates == name
 
 
 def test_the_rate_candidates_are_valid_and_measured_on_plants_of_their_own():

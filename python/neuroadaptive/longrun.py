@@ -131,6 +131,15 @@ KAPPA_CANDIDATES: Candidates = {
         ("error_normalized",), {"kappa": k, "filter_hz": 25.0, "gamma": 0.2, "epsilon": 0.1})
     for k in (2e-3, 5e-3, 1e-2, 2e-2)
 }
+#: The rate's three norms of `RATE_CANDIDATES` at gamma = 0.2, rechecked at the cutoff and
+#: kappa that `KAPPA_CANDIDATES` chose, on the same plants, 500 trials, the strict test (CLI:
+#: `neuroadaptive longrun --tune-preset --candidates preset-rates --test strict --preset-trials
+#: 500`): whether the rate chosen at 12.5 Hz is still the one to keep at 25 Hz.
+PRESET_RATE_CANDIDATES: Candidates = {
+    f"{rule} eps 0.1, gamma 0.2, filter 25 Hz, kappa 0.01": (
+        (rule,), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1, "gamma": 0.2})
+    for rule in ("error_normalized", "output_error_normalized", "learning_error_normalized")
+}
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
