@@ -8,6 +8,7 @@ damping written out here, and the locked-rotor link solved by scipy.
 
 import json
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import neuroadaptive as na
 import numpy as np
@@ -202,3 +203,40 @@ def test_a_left_out_measurement_costs_nothing():
     by = {r["name"]: r for r in rows}
     cost = sum((abs(math.log1p(by[n]["residual"])) - band) ** 2 for n in ku1)
     assert full - left == pytest.approx(cost, rel=1e-12)
+
+
+def test_runs_made_already_stand_in_for_the_identifications_own(monkeypatch):
+    # reproduce hands evaluate its Fig. 3 runs (with traces, for the figures) and one set of
+    # Table 2 experiments to evaluate and readings: the same rows, bit for bit, and nothing run
+    # again.
+    name = "calibrated"
+    plant = dict(na.paper.PLANTS[name])
+    rows = idn.evaluate(plant)
+    base = dict(zip(na.paper.BASELINES, na.run_many(
+        [na.paper.baseline(n, plant=name) for n in na.paper.BASELINES], trials=3,
+        traces=True, trace_every=10), strict=True))
+    with ThreadPoolExecutor(2) as pool:
+        zn = idn.table2_jobs(plant, pool)
+        ran = []
+        real = idn.run_many
+        monkeypatch.setattr(idn, "run_many", lambda cfgs, *a, **k: ran.extend(cfgs) or real(
+            cfgs, *a, **k))
+        assert idn.evaluate(plant, executor=pool, baselines=base, zn=zn) == rows
+        assert ran == []
+        # A longer run stands in by its first trials; a part given, the rest is run.
+        longer = na.run(na.paper.baseline("pid_tuned", plant=name), trials=5)
+        assert idn.evaluate(plant, executor=pool, baselines={"pid_tuned": longer},
+                            zn=zn) == rows
+        assert [c.name for c in ran] == ["backstepping", "pid_pretuned"]
+        # The given Table 2 results are the readings' default row (a marked stand-in shows).
+        marked = {k: {**f.result(), "bracket": "given"} for k, f in zn.items()}
+        got = idn.readings(plant, executor=pool, known={idn.ZNReading(): marked})
+        default = next(iter(idn.READINGS))
+        assert {r["bracket"] for r in got if r["reading"] == default} == {"given"}
+        assert all(r.get("bracket") != "given" for r in got if r["reading"] != default)
+    with pytest.raises(ValueError, match="another configuration"):
+        idn.evaluate(plant, baselines={"backstepping": base["pid_tuned"]})
+    with pytest.raises(ValueError, match="not 3"):
+        idn.evaluate(plant, baselines={"pid_tuned": longer.head(2)})
+    with pytest.raises(ValueError, match="every"):
+        idn.evaluate(plant, zn={(0, 0.0): marked[(0, 0.0)]})

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Executor, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from types import MappingProxyType
 from typing import Any
@@ -32,13 +32,19 @@ import numpy as np
 from neuroadaptive import _tables
 from neuroadaptive._progress import Progress
 from neuroadaptive.calibration import _plain
-from neuroadaptive.experiment import BARE_PLANT, PLANT_FIELDS, ExperimentConfig, run_many
+from neuroadaptive.experiment import (
+    BARE_PLANT,
+    PLANT_FIELDS,
+    ExperimentConfig,
+    Result,
+    run_many,
+)
 from neuroadaptive.sweep import consistent_friction
 
 __all__ = ["DEFLECTION", "GROUPS", "MEASUREMENTS", "PLANT_FIELDS", "PRIOR", "READINGS",
            "STRUCTURES", "TOLERANCE", "WEIGHTS", "Identification", "Measurement", "Parameter",
            "ZNReading", "conflicts", "count_within", "evaluate", "identify", "objective",
-           "readings", "ziegler_nichols"]
+           "readings", "table2_jobs", "ziegler_nichols"]
 
 #: A measurement counts as matched when the model is within this relative distance of it.
 TOLERANCE = 0.15
@@ -241,38 +247,83 @@ def ziegler_nichols(plant: Mapping[str, Any], joint: int, payload: float,
 # ====================================================================== the measurements
 
 
-def _baselines(plant: Mapping[str, Any], trials: int,
-               executor: Executor | None) -> dict[str, dict[str, Any]]:
+def _given(what: str, res: Result, cfg: ExperimentConfig, trials: int) -> Result:
+    """`res` standing in for `run(cfg, trials)`: a run of that configuration (the name and
+    traces aside) asked for `trials` trials or more (its first `trials`, `Result.head`: the
+    same bits); anything else is a ValueError, so that a stand-in never changes a number."""
+    if not isinstance(res, Result):
+        raise ValueError(f"{what}: must be a Result, got {type(res).__name__}")
+    if res.config.replace(name=cfg.name) != cfg:
+        raise ValueError(f"{what}: a run of another configuration ({res.config.name!r})")
+    if res.trials_requested < trials:
+        raise ValueError(f"{what}: a run of {res.trials_requested} trials, not {trials}")
+    return res if res.trials_requested == trials else res.head(trials)
+
+
+def table2_jobs(plant: Mapping[str, Any], executor: Executor,
+                reading: ZNReading = ZNReading()) -> dict[tuple[int, float], Future[Any]]:
+    """Table 2's experiments on `plant` by `reading`, submitted to `executor`: one Future of
+    `ziegler_nichols` per (joint, payload) of `MEASUREMENTS`. `evaluate(zn=...)` and
+    `readings(known=...)` take them, so that one reading run for both runs once."""
+    return {(m.joint, m.payload): executor.submit(ziegler_nichols, plant, m.joint, m.payload,
+                                                  reading)
+            for m in MEASUREMENTS if m.kind == "ku"}
+
+
+def _zn_given(what: str, zn: Mapping[tuple[int, float], Any]) -> dict[tuple[int, float], Any]:
+    cases = {(m.joint, m.payload) for m in MEASUREMENTS if m.kind == "ku"}
+    if not isinstance(zn, Mapping) or set(zn) != cases:
+        raise ValueError(f"{what}: must map every (joint, payload) of Table 2 "
+                         f"({sorted(cases)}) to a result of ziegler_nichols or a Future of "
+                         "one (table2_jobs)")
+    return dict(zn)
+
+
+def _baselines(plant: Mapping[str, Any], trials: int, executor: Executor | None,
+               known: Mapping[str, Result] | None = None) -> dict[str, dict[str, Any]]:
+    """Fig. 3's baselines on `plant`, `trials` trials each; `known` gives some of their runs
+    (`_given`), the rest are run."""
     from neuroadaptive.paper import BASELINES, baseline
 
-    res = run_many([baseline(n, **{**BARE_PLANT, **plant}) for n in BASELINES], trials,
-                   executor=executor)
+    cfgs = {n: baseline(n, **{**BARE_PLANT, **plant}) for n in BASELINES}
+    given = {n: _given(f"baselines[{n!r}]", r, cfgs[n], trials)
+             for n, r in (known or {}).items()}
+    todo = [n for n in BASELINES if n not in given]
+    ran = dict(zip(todo, run_many([cfgs[n] for n in todo], trials, executor=executor),
+                   strict=True))
     out = {}
-    for n, r in zip(BASELINES, res, strict=True):
+    for n in BASELINES:
+        r = given[n] if n in given else ran[n]
         rms = float(np.sqrt(np.mean(r.rms_deg**2))) if r.trials else math.nan
         out[n] = {"rms_deg": rms, "diverged": bool(r.diverged), "trials": r.trials}
     return out
 
 
 def evaluate(plant: Mapping[str, Any], reading: ZNReading = ZNReading(), *, trials: int = 3,
-             executor: Executor | None = None) -> list[dict[str, Any]]:
+             executor: Executor | None = None, baselines: Mapping[str, Result] | None = None,
+             zn: Mapping[tuple[int, float], Any] | None = None) -> list[dict[str, Any]]:
     """Every measurement of `MEASUREMENTS` on `plant` (a dict of PLANT_FIELDS; fields left
     out are those of `BARE_PLANT`: no friction, an ideal drive): one row each with `name`,
     `paper`, `model`,
     `residual` (`model / paper - 1`; None for the qualitative row), `within` (|residual| <=
     TOLERANCE, or the observation holds), `source` and `note`. Fig. 3's RMS values are over
-    `trials` trials (the three Fig. 3 shows), Table 2 by `reading`."""
+    `trials` trials (the three Fig. 3 shows), Table 2 by `reading`.
+
+    Runs made already stand in for their own (nothing runs twice): `baselines={name: Result}`
+    for Fig. 3's baselines (a run of `paper.baseline(name)` on this plant of `trials` trials or
+    more, the traces aside; another configuration is a ValueError), `zn` for Table 2 by
+    `reading` (`table2_jobs(plant, executor, reading)`: every (joint, payload), results or
+    Futures)."""
     unknown = set(plant) - set(PLANT_FIELDS)
     if unknown:
         raise ValueError(f"plant: not plant fields: {', '.join(sorted(unknown))}")
     own = executor is None
     pool = ThreadPoolExecutor(2) if own else executor
     try:
-        zn_jobs = {(m.joint, m.payload): pool.submit(ziegler_nichols, plant, m.joint, m.payload,
-                                                     reading)
-                   for m in MEASUREMENTS if m.kind == "ku"}
-        base = _baselines(plant, trials, pool)
-        zn = {k: f.result() for k, f in zn_jobs.items()}
+        zn_jobs = (_zn_given("zn", zn) if zn is not None
+                   else table2_jobs(plant, pool, reading))
+        base = _baselines(plant, trials, pool, baselines)
+        zn = {k: f.result() if isinstance(f, Future) else f for k, f in zn_jobs.items()}
     finally:
         if own:
             pool.shutdown()
@@ -605,17 +656,22 @@ def _linear_ku(plant: Mapping[str, Any], joint: int, payload: float) -> tuple[fl
     return r.ku / cfg.torque_gain[joint], r.pu
 
 
-def readings(plant: Mapping[str, Any], *, executor: Executor | None = None
+def readings(plant: Mapping[str, Any], *, executor: Executor | None = None,
+             known: Mapping[ZNReading, Mapping[tuple[int, float], Any]] | None = None
              ) -> list[dict[str, Any]]:
     """Table 2's K_u and P_u on `plant` in every reading of `READINGS`, and linearised: one
-    row per reading, joint and payload, with the paper's values beside."""
+    row per reading, joint and payload, with the paper's values beside. `known={reading:
+    table2_jobs(plant, executor, reading)}` gives the experiments of some readings already
+    run or running (e.g. the default reading's, run by `evaluate` too)."""
     own = executor is None
     pool = ThreadPoolExecutor(2) if own else executor
     cases = [(m.joint, m.payload) for m in MEASUREMENTS if m.kind == "ku"]
     paper = {(m.joint, m.payload, m.kind): m.value for m in MEASUREMENTS
              if m.kind in ("ku", "pu")}
     try:
-        jobs = {(name, j, p): pool.submit(ziegler_nichols, plant, j, p, rd)
+        given = {rd: _zn_given(f"known[{rd!r}]", zn) for rd, zn in (known or {}).items()}
+        jobs = {(name, j, p): given[rd][(j, p)] if rd in given
+                else pool.submit(ziegler_nichols, plant, j, p, rd)
                 for name, rd in READINGS.items() for j, p in cases}
         rows = []
         for j, p in cases:
@@ -623,7 +679,7 @@ def readings(plant: Mapping[str, Any], *, executor: Executor | None = None
             rows.append({"reading": "linearised at rest (eigenvalues)", "joint": j + 1,
                          "payload_kg": p, "Ku": ku, "Pu_s": pu})
         for (name, j, p), f in jobs.items():
-            z = f.result()
+            z = f.result() if isinstance(f, Future) else f
             rows.append({"reading": name, "joint": j + 1, "payload_kg": p, "Ku": z["ku"],
                          "Pu_s": z["pu"], "bracket": z["bracket"]})
     finally:

@@ -206,13 +206,10 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
 
     # One pool for every section; the long runs queue behind the short ones (no idle tail).
     pool = ThreadPoolExecutor(max_workers=threads or os.cpu_count() or 1)
-    log(f"the plants against the robot's measurements: {', '.join(plants)} "
-        "(Fig. 3, Table 2 as the paper ran it, section 4.1)")
-    ident = {name: identification.evaluate(paper.PLANTS[name], executor=pool)
-             for name in plants}
-    log(f"Table 2 in every reading on the {default} plant")
-    zn_readings = identification.readings(paper.PLANTS[default], executor=pool)
-
+    # Nothing runs twice: Fig. 3's baselines (with their traces, for the figures) are also the
+    # identification's, and Table 2 in the default reading on the default plant serves both the
+    # identification and the readings.
+    zn_default = identification.table2_jobs(paper.PLANTS[default], pool)
     log("Fig. 3: linear baselines, three trials each, on every plant")
     names = paper.BASELINES
     base_res = run_many([paper.baseline(n, plant=p) for p in plants for n in names], trials=3,
@@ -220,6 +217,16 @@ def reproduce(out: str | os.PathLike[str], trials: int = 150, *,
     by_plant = {p: dict(zip(names, base_res[i * len(names):(i + 1) * len(names)], strict=True))
                 for i, p in enumerate(plants)}
     baselines = by_plant[default]
+
+    log(f"the plants against the robot's measurements: {', '.join(plants)} "
+        "(Fig. 3, Table 2 as the paper ran it, section 4.1)")
+    ident = {name: identification.evaluate(paper.PLANTS[name], executor=pool,
+                                           baselines=by_plant[name],
+                                           zn=zn_default if name == default else None)
+             for name in plants}
+    log(f"Table 2 in every reading on the {default} plant")
+    zn_readings = identification.readings(paper.PLANTS[default], executor=pool,
+                                          known={identification.ZNReading(): zn_default})
 
     runs = plan(trials, experiments, plants)
 
