@@ -250,3 +250,25 @@ def test_results_are_json_able():
 def test_bad_arguments_raise_value_error_naming_them(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+@pytest.mark.parametrize("order", [1, 2, 6])
+def test_the_pade_state_space_is_scipys_tf2ss_bit_for_bit(order):
+    # _pade forms tf2ss's controller canonical form itself (scipy.signal is no dependency and
+    # costs 1.5 s to import in reproduce): the same matrices, bit for bit, so the linearised
+    # Table 2 rows keep their numbers.
+    from math import factorial
+
+    from scipy.signal import tf2ss
+
+    for tau in (1e-6, 5e-4, 1.37e-3, 0.02, 0.9, 7.0):
+        c = [factorial(2 * order - k) * factorial(order)
+             / (factorial(2 * order) * factorial(k) * factorial(order - k))
+             for k in range(order + 1)]
+        num = [c[k] * (-tau) ** k for k in range(order + 1)][::-1]
+        den = [c[k] * tau**k for k in range(order + 1)][::-1]
+        for want, got in zip(tf2ss(num, den), cal._pade(tau, order), strict=True):
+            assert got.dtype == want.dtype and got.shape == want.shape
+            assert got.tobytes() == want.tobytes()
+    with pytest.raises(ValueError, match="den"):
+        cal._tf2ss([1.0, 2.0], [0.0, 1.0])

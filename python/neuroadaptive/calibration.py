@@ -161,14 +161,29 @@ class ZNResult:
 
 def _pade(tau: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """State space (A, B, C, D) of the (order, order) Pade approximant of exp(-s tau)."""
-    from scipy.signal import tf2ss
-
     c = [factorial(2 * order - k) * factorial(order)
          / (factorial(2 * order) * factorial(k) * factorial(order - k)) for k in range(order + 1)]
     num = [c[k] * (-tau) ** k for k in range(order + 1)][::-1]
     den = [c[k] * tau**k for k in range(order + 1)][::-1]
-    a, b, cc, d = tf2ss(num, den)
-    return a, b, cc, d
+    return _tf2ss(num, den)
+
+
+def _tf2ss(num: Sequence[float], den: Sequence[float]
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """`scipy.signal.tf2ss` for a proper SISO transfer function whose numerator and
+    denominator have the same degree >= 1 and a nonzero leading coefficient (the Pade
+    approximant's): its controller canonical form by the same operations, so the same bits,
+    without importing scipy.signal (1.5 s of CPU, and scipy is no dependency of the package)."""
+    n, d = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    if n.shape != d.shape or n.ndim != 1 or n.size < 2 or d[0] == 0:
+        raise ValueError(f"_tf2ss: needs num and den of one length >= 2 and den[0] != 0, got "
+                         f"{list(num)!r}, {list(den)!r}")
+    n, d = n / d[0], d / d[0]
+    k = d.size - 1
+    a = np.vstack([-d[1:][None, :], np.eye(k - 1, k)])
+    b = np.eye(k, 1)
+    cc = (n[1:] - np.outer(n[:1], d[1:])).reshape(1, k)
+    return a, b, cc, np.array([[n[0]]])
 
 
 def _actuator(delay: float, lag: float, order: int):
