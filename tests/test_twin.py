@@ -238,5 +238,7 @@ def test_runs_made_already_stand_in_for_the_identifications_own(monkeypatch):
         idn.evaluate(plant, baselines={"backstepping": base["pid_tuned"]})
     with pytest.raises(ValueError, match="not 3"):
         idn.evaluate(plant, baselines={"pid_tuned": longer.head(2)})
+    with pytest.raises(ValueError, match="none of Fig. 3"):
+        idn.evaluate(plant, baselines={"pid": base["pid_tuned"]})
     with pytest.raises(ValueError, match="every"):
         idn.evaluate(plant, zn={(0, 0.0): marked[(0, 0.0)]})

@@ -286,6 +286,10 @@ def _baselines(plant: Mapping[str, Any], trials: int, executor: Executor | None,
     from neuroadaptive.paper import BASELINES, baseline
 
     cfgs = {n: baseline(n, **{**BARE_PLANT, **plant}) for n in BASELINES}
+    other = sorted(set(known or {}) - set(cfgs))
+    if other:
+        raise ValueError(f"baselines: {other[0]!r} is none of Fig. 3's baselines "
+                         f"({', '.join(BASELINES)})")
     given = {n: _given(f"baselines[{n!r}]", r, cfgs[n], trials)
              for n, r in (known or {}).items()}
     todo = [n for n in BASELINES if n not in given]
