@@ -30,12 +30,13 @@ def test_the_held_out_fields_make_the_held_out_plant(plant: str) -> None:
     # checks them as a configuration: they must be the consistent draw (static friction never
     # below a drawn Coulomb level), and make exactly the held-out plant.
     from neuroadaptive.envs.study import held_out
-    from neuroadaptive.sweep import UNCERTAIN
+    from neuroadaptive.longrun import PLANT_UNCERTAIN
 
     base = na.paper.experiment(4, plant=plant)
     held, fields = held_out(base)
     assert base.replace(**fields) == held
-    assert held != base and set(UNCERTAIN) <= set(fields)
+    assert held != base and set(PLANT_UNCERTAIN) <= set(fields)
+    assert held.filter_omega_f == base.filter_omega_f  # the cutoff is the controller's
     for s, c in zip(held.rotor_static, held.rotor_coulomb, strict=True):
         assert s == 0 or s >= c
 
@@ -80,7 +81,10 @@ def test_rl_smoke_run_writes_its_numbers(tmp_path: Path) -> None:
     cmac, rl = row["cmac"], row["rl"]
     assert len(cmac["rms_deg"]) == 3 and len(rl["lived_rms_deg"]) == 3
     assert rl["compute"]["agent_steps"] == 3000 and rl["trials"] == [0, 3]
-    want = na.run(na.paper.baseline("backstepping"), trials=1).rms_deg[0]
+    # Both learners and the baseline on the preset's fast loop: its 25 Hz velocity filter.
+    loop = {"filter_omega_f": 2 * math.pi * na.paper.ROBUST["filter_hz"]}
+    assert data["plants"]["identified"]["config"]["filter_omega_f"] == loop["filter_omega_f"]
+    want = na.run(na.paper.baseline("backstepping", "calibrated", **loop), trials=1).rms_deg[0]
     assert math.isclose(row["baseline_rms_deg"], want, rel_tol=1e-12)
     # The untrained policy starts near the baseline (its mean residual is nearly zero).
     assert abs(rl["eval_rms_deg"][0] - want) < 0.1 * want

@@ -150,6 +150,12 @@ PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
 LOOP_FIELDS = ("filter_omega_f", "filter_zeta", "lambda_", "g1", "g2", "g3")
 
 
+def loop_changes(cfg: ExperimentConfig, plain: ExperimentConfig) -> dict[str, Any]:
+    """The `LOOP_FIELDS` in which `cfg` differs from `plain`, with `cfg`'s values: what
+    `plain.replace(**...)` needs for the loop without the network that `cfg` runs beside."""
+    return {k: getattr(cfg, k) for k in LOOP_FIELDS if getattr(cfg, k) != getattr(plain, k)}
+
+
 def trials_to(rms_deg: Sequence[float], level: float) -> int | None:
     """The 1-based first trial whose RMS is at most `level` (None: never)."""
     return next((k + 1 for k, v in enumerate(rms_deg) if v <= level), None)
@@ -217,8 +223,7 @@ def tune_preset(draws: int = 6, trials: int = LEARNS["trials"], *,
             common = baselines(plain, f"preset-exp{n}-baseline")
             for i, (label, (mods, ch)) in enumerate(candidates.items()):
                 cfg = candidate_config(n, mods, ch)
-                loop = {k: getattr(cfg, k) for k in LOOP_FIELDS
-                        if getattr(cfg, k) != getattr(plain, k)}
+                loop = loop_changes(cfg, plain)
                 base = (baselines(plain.replace(**loop), f"preset-exp{n}-baseline-{i}")
                         if loop else common)
                 table = sweep(cfg, trials=trials, samples=draws, seed=seed, executor=executor,

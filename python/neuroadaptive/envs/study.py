@@ -10,9 +10,15 @@ For each named plant (`paper.PLANTS`), on experiment 4's configuration:
   one trial each, `N_ENVS` at a time). Its RMS per trial of experience is that of the
   exploring policy in training (each trial it lived), and after every update that of the
   deterministic policy on one trial of the training plant;
-- both on a held-out plant drawn from `UNCERTAIN` (`HELD_OUT`): the policy frozen, the CMAC
-  going on adapting from its trained weights for `HELD_TRIALS` trials, as each would on a robot;
+- both on a held-out plant drawn from `UNCERTAIN`'s plant fields (`HELD_OUT`,
+  `longrun.PLANT_UNCERTAIN`: the velocity filter's cutoff is the controller's, not the
+  plant's): the policy frozen, the CMAC going on adapting from its trained weights for
+  `HELD_TRIALS` trials, as each would on a robot;
 - the backstepping baseline on both plants, and the wall and CPU time of each learner.
+
+Both learners sit on one fast loop, the `robust` preset's (its velocity filter, `plant`): the
+residual policy's base controller and the baseline are the backstepping loop that the CMAC
+runs beside, so the two differ only in what learns.
 
 Why PPO (the choice is the issue's, the reasons here): it starts exactly at the baseline (the
 Gaussian policy's mean is the output of a layer initialised at gain 0.01, its spread
@@ -40,7 +46,8 @@ from neuroadaptive import _core, paper
 from neuroadaptive._progress import Progress
 from neuroadaptive.envs.arm import FlexibleArmVectorEnv
 from neuroadaptive.experiment import ExperimentConfig, run
-from neuroadaptive.sweep import UNCERTAIN, apply_draw, draw
+from neuroadaptive.longrun import PLANT_UNCERTAIN, loop_changes
+from neuroadaptive.sweep import apply_draw, draw
 
 #: Sub-environments PPO collects trials from at once (one trial each per update).
 N_ENVS = 10
@@ -49,27 +56,29 @@ LOG_STD_INIT = -2.0
 #: PPO's settings beside stable-baselines3's defaults (n_steps is one trial).
 PPO_SETTINGS: dict[str, Any] = {"batch_size": 500, "n_epochs": 10, "learning_rate": 3e-4,
                                 "gamma": 0.98, "gae_lambda": 0.95, "clip_range": 0.2}
-#: The held-out plant: Monte Carlo sample `sample` of `UNCERTAIN` with seed `seed`.
+#: The held-out plant: Monte Carlo sample `sample` of `PLANT_UNCERTAIN` with seed `seed`.
 HELD_OUT = {"seed": 1, "sample": 0}
 #: Trials on the held-out plant: the CMAC adapts through them; the frozen policy repeats one.
 HELD_TRIALS = 10
 
 
 def plant(name: str) -> ExperimentConfig:
-    """Experiment 4 on the named plant of `paper.PLANTS`."""
+    """Experiment 4 on the named plant of `paper.PLANTS`, with the fast loop of its `robust`
+    variant (the preset's velocity filter), which the CMAC runs beside."""
     if name not in paper.PLANTS:
         raise ValueError(f"plants: must be names of paper.PLANTS "
                          f"({', '.join(map(repr, paper.PLANTS))}), got {name!r}")
-    return paper.experiment(4, plant=name, name=f"experiment 4, {name}")
+    cfg = paper.experiment(4, plant=name, name=f"experiment 4, {name}")
+    return cfg.replace(**loop_changes(paper.variant(cfg, "robust"), cfg))
 
 
 def held_out(base: ExperimentConfig) -> tuple[ExperimentConfig, dict[str, Any]]:
     """`base` on the held-out plant, and the fields that make it: the drawn ones as
     `apply_draw` made them consistent, and any field that it changed besides (the static
     friction lifted to a drawn Coulomb level), so that `base.replace(**fields)` is it."""
-    held = apply_draw(base, draw(UNCERTAIN, base, HELD_OUT["seed"], HELD_OUT["sample"]))
+    held = apply_draw(base, draw(PLANT_UNCERTAIN, base, HELD_OUT["seed"], HELD_OUT["sample"]))
     before, after = base.to_dict(full=True), held.to_dict(full=True)
-    fields = {k: v for k, v in after.items() if v != before[k] or k in UNCERTAIN}
+    fields = {k: v for k, v in after.items() if v != before[k] or k in PLANT_UNCERTAIN}
     return held, fields
 
 
@@ -219,7 +228,8 @@ def study(out: str | os.PathLike[str], *, budget_trials: int = 300,
         for name, base in bases.items():
             held, fields = held_out(base)
             rows[name] = {
-                "plant": dict(paper.PLANTS[name]), "held_out_plant": fields,
+                "plant": dict(paper.PLANTS[name]), "config": base.to_dict(),
+                "held_out_plant": fields,
                 "baseline_rms_deg": baseline_rms(base),
                 "held_out_baseline_rms_deg": baseline_rms(held),
                 "cmac": cmac_side(base, budget_trials, held),
@@ -236,8 +246,9 @@ def study(out: str | os.PathLike[str], *, budget_trials: int = 300,
 def table(data: dict[str, Any]) -> str:
     """The study's numbers as a markdown table, one row per plant and learner."""
     lines = [f"Budget: {data['budget_trials']} trials of 20 s per learner; held-out plant: "
-             f"`UNCERTAIN` sample {data['held_out']['sample']} of seed "
-             f"{data['held_out']['seed']}.", "",
+             f"`PLANT_UNCERTAIN` sample {data['held_out']['sample']} of seed "
+             f"{data['held_out']['seed']}; both learners and the baseline on the `robust` "
+             f"preset's fast loop.", "",
              "| plant | learner | final RMS (deg) | best RMS (deg) | held-out RMS (deg) | "
              "wall (s) | CPU (s) | compute |", "|---|---|---:|---:|---:|---:|---:|---|"]
     for name, row in data["plants"].items():
