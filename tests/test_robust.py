@@ -622,13 +622,21 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
         assert longrun.candidate_config(n, *rates[0]) == paper.variant(exp, "robust")
         assert {m for mods, _ in rates for m in mods} == {
             "error_normalized", "output_error_normalized", "learning_error_normalized"}
+        # Its gamma rechecked there: the preset's 0.2 first, the rest differ from it in gamma
+        # alone (an integrated rule takes gamma / h).
+        gammas = list(longrun.PRESET_GAMMA_CANDIDATES.values())
+        assert longrun.candidate_config(n, *gammas[0]) == paper.variant(exp, "robust")
+        for mods, ch in gammas[1:]:
+            cfg = longrun.candidate_config(n, mods, ch)
+            rate = ch["gamma"] * (1.0 if exp.update == "delta" else exp.frequency_hz)
+            assert cfg == paper.variant(exp, "robust").replace(gamma=rate)
         # The first rounds keep the variant they ran on: kappa 2e-3 at the default filter.
         first = longrun.candidate_config(
             n, *longrun.CANDIDATES["error_normalized eps 0.1, gamma 0.2"])
         assert first == paper.variant(exp, "robust", kappa=2e-3, filter_hz=None)
         assert first.filter_omega_f == exp.filter_omega_f
     from neuroadaptive.cli import build_parser
-    for name in ("kappa", "preset-rates"):
+    for name in ("kappa", "preset-rates", "preset-gamma"):
         args = build_parser().parse_args(["longrun", "--out", "x", "--candidates", name])
         assert args.candidates == name
 

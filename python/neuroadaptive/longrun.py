@@ -140,6 +140,16 @@ PRESET_RATE_CANDIDATES: Candidates = {
         (rule,), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1, "gamma": 0.2})
     for rule in ("error_normalized", "output_error_normalized", "learning_error_normalized")
 }
+#: The preset's gamma rechecked at the cutoff and kappa that `KAPPA_CANDIDATES` chose (it was
+#: chosen at 12.5 Hz and kappa = 2e-3, `CANDIDATES`), on the same plants, 500 trials, the
+#: strict test (CLI: `neuroadaptive longrun --tune-preset --candidates preset-gamma --test
+#: strict --preset-trials 500`): the preset's 0.2 and larger steps, since the runs that fail
+#: the Monte Carlo learn too slowly.
+PRESET_GAMMA_CANDIDATES: Candidates = {
+    f"error_normalized eps 0.1, gamma {g:g}, filter 25 Hz, kappa 0.01": (
+        ("error_normalized",), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1, "gamma": g})
+    for g in (0.2, 0.3, 0.4, 0.6)
+}
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
