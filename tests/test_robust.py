@@ -460,15 +460,22 @@ def test_variants_by_name():
                                         *paper.ROBUST["modifications"]}
     assert robust.smoothing == pytest.approx(paper.ROBUST["kappa"] / h**2)
     assert robust.nu == paper.ROBUST["nu"] and robust.learn == learning.learn
-    assert robust.gamma == paper.ROBUST["gamma"] and robust.epsilon == paper.ROBUST["epsilon"]
+    # The rate is a step per second: gamma_per_s h per update (0.2 at experiment 2's 100 Hz).
+    assert robust.gamma == pytest.approx(paper.ROBUST["gamma_per_s"] * h) == 0.2
+    assert robust.epsilon == paper.ROBUST["epsilon"]
     # The bound: the output, at most m c w_max, is bound_factor x the torque limit.
     c = cfg.norm / math.sqrt(cfg.layers)
     assert cfg.layers * c * robust.w_max == pytest.approx(paper.ROBUST["bound_factor"]
                                                          * cfg.u_max)
     assert "(robust)" in robust.name
-    # An integrated rule takes the preset's gamma / h.
-    r1 = paper.variant(paper.experiment(1), "robust")
-    assert r1.gamma == pytest.approx(paper.ROBUST["gamma"] * paper.experiment(1).frequency_hz)
+    # At 50 Hz the step per update doubles; an integrated rule (eq. 12 integrates gamma over
+    # h) takes gamma_per_s itself, at any rate: the same step per update as the delta rule.
+    assert paper.variant(paper.experiment(4), "robust").gamma == pytest.approx(0.4)
+    for n in (1, 3):
+        assert paper.variant(paper.experiment(n), "robust").gamma == paper.ROBUST["gamma_per_s"]
+    # An explicit gamma is a delta-rule step per update (gamma / h for an integrated rule).
+    assert paper.variant(paper.experiment(4), "robust", gamma=0.2).gamma == 0.2
+    assert paper.variant(paper.experiment(3), "robust", gamma=0.2).gamma == pytest.approx(10.0)
     with pytest.raises(ValueError, match="variant"):
         paper.variant(cfg, "fast")
     # The rigid arm's network has only u_k: every variant keeps its two outputs learning.
@@ -612,31 +619,40 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
             cfg = longrun.candidate_config(n, mods, ch)
             assert cfg.filter_omega_f == 2.0 * math.pi * 25.0
             assert cfg.smoothing == pytest.approx(ch["kappa"] * exp.frequency_hz**2)
-        # The candidate at kappa = 1e-2 is the preset itself, to the bit.
+        # The candidate at kappa = 1e-2 is the preset itself with the step per update it had
+        # then (gamma = 0.2), to the bit.
+        then = paper.variant(exp, "robust", gamma=0.2)
         chosen = longrun.KAPPA_CANDIDATES[
             "error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa 0.01"]
         assert paper.ROBUST["kappa"] == chosen[1]["kappa"]
-        assert longrun.candidate_config(n, *chosen) == paper.variant(exp, "robust")
-        # The rates rechecked at that cutoff and kappa: the first is the preset again.
+        assert longrun.candidate_config(n, *chosen) == then
+        # The rates rechecked at that cutoff and kappa: the first is that preset again.
         rates = list(longrun.PRESET_RATE_CANDIDATES.values())
-        assert longrun.candidate_config(n, *rates[0]) == paper.variant(exp, "robust")
+        assert longrun.candidate_config(n, *rates[0]) == then
         assert {m for mods, _ in rates for m in mods} == {
             "error_normalized", "output_error_normalized", "learning_error_normalized"}
         # Its gamma rechecked there: the preset's 0.2 first, the rest differ from it in gamma
         # alone (an integrated rule takes gamma / h).
-        gammas = list(longrun.PRESET_GAMMA_CANDIDATES.values())
-        assert longrun.candidate_config(n, *gammas[0]) == paper.variant(exp, "robust")
-        for mods, ch in gammas[1:]:
+        gammas = {ch["gamma"]: (mods, ch) for mods, ch in longrun.PRESET_GAMMA_CANDIDATES.values()}
+        assert longrun.candidate_config(n, *gammas[0.2]) == then
+        for g, (mods, ch) in gammas.items():
             cfg = longrun.candidate_config(n, mods, ch)
-            rate = ch["gamma"] * (1.0 if exp.update == "delta" else exp.frequency_hz)
-            assert cfg == paper.variant(exp, "robust").replace(gamma=rate)
-        # The first rounds keep the variant they ran on: kappa 2e-3 at the default filter.
+            assert cfg == paper.variant(exp, "robust").replace(gamma=g)
+        # The step per second: today's preset, and the runs of that round at 0.2 per update
+        # for experiment 2 (100 Hz) and 0.4 for experiment 4 (50 Hz).
+        per_update, per_second = longrun.PRESET_STEP_CANDIDATES.values()
+        assert longrun.candidate_config(n, *per_update) == then
+        assert longrun.candidate_config(n, *per_second) == paper.variant(exp, "robust")
+        assert longrun.candidate_config(n, *per_second) == longrun.candidate_config(
+            n, *gammas[{2: 0.2, 4: 0.4}[n]])
+        # The first rounds keep the variant they ran on: kappa 2e-3 at the default filter and
+        # the step per update 0.2.
         first = longrun.candidate_config(
             n, *longrun.CANDIDATES["error_normalized eps 0.1, gamma 0.2"])
-        assert first == paper.variant(exp, "robust", kappa=2e-3, filter_hz=None)
+        assert first == paper.variant(exp, "robust", kappa=2e-3, filter_hz=None, gamma=0.2)
         assert first.filter_omega_f == exp.filter_omega_f
     from neuroadaptive.cli import build_parser
-    for name in ("kappa", "preset-rates", "preset-gamma"):
+    for name in ("kappa", "preset-rates", "preset-gamma", "preset-step"):
         args = build_parser().parse_args(["longrun", "--out", "x", "--candidates", name])
         assert args.candidates == name
 
@@ -650,15 +666,16 @@ def test_the_rate_candidates_are_valid_and_measured_on_plants_of_their_own():
     assert "error_normalized eps 0.1, gamma 0.2" in longrun.RATE_CANDIDATES  # the reference
 
 
-# The robust preset (output smoothing, projection, error-normalised rate, the 25 Hz filter) on
-# experiment 4 and the calibrated plant, 5 trials: per-trial RMS (deg) and max |w|. Re-pinned for
-# the preset's 25 Hz filter and kappa = 1e-2 (before: 3cedd4a's 12.5 Hz and 2e-3); re-pin here
-# after a change of the plant's or the network's last bits. The long runs behind the preset are
-# `neuroadaptive longrun` and benches/soak.py, not CI.
-PRESET_PINNED = ([1.2868652585463607, 1.1996970021236164, 1.0798651462074205,
-                  0.986806143790418, 0.8997795663299283],
-                 [0.030086578761901017, 0.0499369293949324, 0.06578191475883507,
-                  0.07799710190760391, 0.09138002299724376])
+# The robust preset (output smoothing, projection, error-normalised rate at 20 /s, the 25 Hz
+# filter) on experiment 4 and the calibrated plant, 5 trials: per-trial RMS (deg) and max |w|.
+# Re-pinned for the step per second (gamma 0.4 at 50 Hz; before: 0.2 per update, and before that
+# 3cedd4a's 12.5 Hz and kappa 2e-3); re-pin here after a change of the plant's or the network's
+# last bits. The long runs behind the preset are `neuroadaptive longrun` and benches/soak.py,
+# not CI.
+PRESET_PINNED = ([1.2338391253887595, 1.0536001744960621, 0.8672815451886727,
+                  0.7270299162161917, 0.6277564661709583],
+                 [0.05063381120577505, 0.07825715667072354, 0.10783687264586676,
+                  0.1312928314610261, 0.15230321572041106])
 
 
 def test_the_robust_preset_learns_fast_inside_its_bound():
@@ -718,9 +735,9 @@ def test_the_filter_lag_destabilises_the_fast_loop_under_heavy_rotor_friction():
 
 
 def test_with_a_stable_fast_loop_the_preset_learns_the_heavy_friction():
-    # Today's preset on the (4.0, 1.5) plant stays near its baseline; with the 25 Hz filter
-    # it reaches a quarter of its own baseline within 30 trials (trial 21 when measured),
-    # its torque never saturating.
+    # At the 12.5 Hz filter the preset on the (4.0, 1.5) plant stays near its baseline; with
+    # its 25 Hz filter it reaches a quarter of its own baseline within 30 trials (trial 12 when
+    # measured), its torque never saturating.
     cfg = paper.variant(paper.experiment(4, **HEAVY_FRICTION), "robust", filter_hz=25.0)
     baseline = na.run(cfg.replace(network=False), trials=3).rms_deg[-1]
     res = na.run(cfg, trials=30)

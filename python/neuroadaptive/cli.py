@@ -118,6 +118,8 @@ def _longrun(args: argparse.Namespace) -> int:
                                  longrun.PLANT_UNCERTAIN),
                 "preset-gamma": (longrun.PRESET_GAMMA_CANDIDATES, longrun.FILTER_TUNING_SEED,
                                  longrun.PLANT_UNCERTAIN),
+                "preset-step": (longrun.PRESET_STEP_CANDIDATES, longrun.FILTER_TUNING_SEED,
+                                longrun.PLANT_UNCERTAIN),
             }[args.candidates]
             res = longrun.tune_preset(
                 args.draws or 6, args.preset_trials, executor=executor, out=out,
@@ -494,7 +496,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "tune_preset.json): the procedure behind paper.ROBUST's rate")
     lr.add_argument("--candidates",
                     choices=("preset", "rates", "filters", "kappa", "preset-rates",
-                             "preset-gamma"),
+                             "preset-gamma", "preset-step"),
                     default="preset",
                     help="with --tune-preset: longrun.CANDIDATES on longrun.TUNING_SEED's "
                          "plants (preset), the normalised rates longrun.RATE_CANDIDATES on "
@@ -503,8 +505,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "longrun.PLANT_UNCERTAIN (filters), kappa at the 25 Hz cutoff "
                          "longrun.KAPPA_CANDIDATES on the same plants (kappa), or the rates "
                          "rechecked at that cutoff and kappa, longrun.PRESET_RATE_CANDIDATES "
-                         "(preset-rates), or the rate's gamma rechecked there, "
-                         "longrun.PRESET_GAMMA_CANDIDATES (preset-gamma)")
+                         "(preset-rates), the rate's gamma rechecked there, "
+                         "longrun.PRESET_GAMMA_CANDIDATES (preset-gamma), or a step per "
+                         "update against one per second, longrun.PRESET_STEP_CANDIDATES "
+                         "(preset-step)")
     lr.add_argument("--test", choices=("learns", "strict"), default="learns",
                     help="with --tune-preset: count a run that learns (the rule behind the "
                          "preset's rate), or (strict) one that learns and lasts (the rule "

@@ -150,6 +150,19 @@ PRESET_GAMMA_CANDIDATES: Candidates = {
         ("error_normalized",), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1, "gamma": g})
     for g in (0.2, 0.3, 0.4, 0.6)
 }
+#: The step per update (the rounds above) against a step per second, `paper.robust_changes`'
+#: `gamma_per_s` = 20 /s (0.2 at experiment 2's 100 Hz, 0.4 at experiment 4's 50 Hz): on the
+#: plants of `PRESET_GAMMA_CANDIDATES`, experiment 2 learns only up to gamma = 0.2 and
+#: experiment 4 lasts on all six from 0.3 up, so the step's limit scales with the update rate.
+#: Its runs are configurations of `PRESET_GAMMA_CANDIDATES` (CLI: `--candidates preset-step
+#: --test strict --preset-trials 500`); its choice is `paper.ROBUST`'s rate.
+PRESET_STEP_CANDIDATES: Candidates = {
+    "error_normalized eps 0.1, gamma 0.2 per update, filter 25 Hz, kappa 0.01": (
+        ("error_normalized",), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1, "gamma": 0.2}),
+    "error_normalized eps 0.1, gamma 20 /s, filter 25 Hz, kappa 0.01": (
+        ("error_normalized",), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1,
+                                "gamma_per_s": 20.0}),
+}
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
@@ -174,11 +187,11 @@ def trials_to(rms_deg: Sequence[float], level: float) -> int | None:
 def candidate_config(n: int, modifications: Sequence[str],
                      changes: dict[str, Any]) -> ExperimentConfig:
     """Experiment `n` in the `robust` variant with a `tune_preset` candidate: output smoothing,
-    the projection bound, plus `modifications`, and `changes`: the variant's own `kappa` and
-    `filter_hz` (`paper.robust_changes`; absent: `paper.ROBUST`'s), then config fields (a
-    delta-rule `gamma` becomes gamma / h for an integrated rule)."""
+    the projection bound, plus `modifications`, and `changes`: the variant's own `kappa`,
+    `filter_hz` and `gamma_per_s` (`paper.robust_changes`; absent: `paper.ROBUST`'s), then
+    config fields (a delta-rule `gamma` becomes gamma / h for an integrated rule)."""
     ch = dict(changes)
-    preset = {k: ch.pop(k) for k in ("kappa", "filter_hz") if k in ch}
+    preset = {k: ch.pop(k) for k in ("kappa", "filter_hz", "gamma_per_s") if k in ch}
     cfg = paper.variant(paper.experiment(n), "robust", **preset)
     if "gamma" in ch and cfg.update != "delta":
         ch["gamma"] = ch["gamma"] * cfg.frequency_hz

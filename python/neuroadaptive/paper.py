@@ -147,8 +147,8 @@ VARIANTS = ("as_stated", "learning", "robust")
 #: not its formula: docs/paper.md#d7-the-velocity-filter) and kappa at that cutoff, both from
 #: `tune_preset`'s strict test on drawn plants (`--candidates filters`, then `kappa`).
 ROBUST: dict[str, Any] = {"kappa": 1e-2, "nu": 0.0, "bound_factor": 2.0,
-                          "modifications": ("error_normalized",), "gamma": 0.2, "epsilon": 0.1,
-                          "filter_hz": 25.0}
+                          "modifications": ("error_normalized",), "gamma_per_s": 20.0,
+                          "epsilon": 0.1, "filter_hz": 25.0}
 
 
 def weight_bound(cfg: ExperimentConfig, bound_factor: float = ROBUST["bound_factor"]) -> float:
@@ -198,12 +198,18 @@ def learning_changes(cfg: ExperimentConfig) -> tuple[Change, ...]:
 def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
                    nu: float = ROBUST["nu"], bound_factor: float = ROBUST["bound_factor"],
                    modifications: tuple[str, ...] = ROBUST["modifications"],
-                   gamma: float = ROBUST["gamma"],
+                   gamma_per_s: float = ROBUST["gamma_per_s"],
+                   gamma: float | None = None,
                    epsilon: float = ROBUST["epsilon"],
                    filter_hz: float | None = ROBUST["filter_hz"]) -> tuple[Change, ...]:
     """The `robust` variant's changes for `cfg`: the `learning` changes (its leakage replaced
     by `nu`, its rate by `gamma`), then output smoothing with gain `kappa / h^2`, the projection
     onto |w| <= `weight_bound(cfg, bound_factor)` and `modifications` with `epsilon`.
+
+    The rate is a step per second, `gamma_per_s`: the delta rule's gamma is `gamma_per_s h`
+    (0.2 at 100 Hz, 0.4 at 50 Hz) and an integrated rule's is `gamma_per_s` (eq. 12 integrates
+    it over h), so the network corrects as much per second at every update rate; `gamma` (a
+    delta-rule step per update, gamma / h for an integrated rule) overrides it.
 
     `filter_hz` (None: `cfg`'s own filter, unchanged) sets the cutoff of section 4.1's velocity
     filter, `filter_omega_f = 2 pi filter_hz`, for the fast loop and the network alike. The
@@ -215,7 +221,13 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
     h = 1.0 / cfg.frequency_hz
     learning = [c for c in learning_changes(cfg) if c.field not in ("nu", "gamma")]
     w_max = weight_bound(cfg, bound_factor)
-    rate = gamma if cfg.update == "delta" else gamma / h
+    if gamma is None:
+        rate = gamma_per_s * h if cfg.update == "delta" else gamma_per_s
+        step = (f"gamma = {gamma_per_s:g} /s" + (f" x h = {rate:g}" if cfg.update == "delta"
+                                                 else "") + " (a step per second)")
+    else:
+        rate = gamma if cfg.update == "delta" else gamma / h
+        step = f"gamma = {gamma:g}" + (f" / h = {rate:g}" if cfg.update != "delta" else "")
     normalised = any(m in ROBUST_PARAMETERS["epsilon"] for m in modifications)
     return (
         *learning,
@@ -245,9 +257,8 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
                f"learning does not reach on the calibrated plant "
                f"(docs/paper.md#r5-what-is-known-about-boundedness)."),
         Change("gamma", rate,
-               f"gamma = {gamma:g}" + (f" / h = {rate:g}" if cfg.update != "delta" else "")
-               + " from neuroadaptive.longrun.tune_preset (plants drawn from "
-               "sweep.UNCERTAIN with its own seed)."),
+               step + " from neuroadaptive.longrun.tune_preset (plants drawn from "
+               "sweep.UNCERTAIN with its own seed, the strict test)."),
         Change("epsilon", epsilon if normalised else 0.0,
                f"the normalisation's floor epsilon = {epsilon:g} (tune_preset)." if normalised
                else "no normalised rate."),
