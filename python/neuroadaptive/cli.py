@@ -107,20 +107,7 @@ def _longrun(args: argparse.Namespace) -> int:
     executor, client = _scheduler(args)
     try:
         if args.tune_preset:
-            candidates, seed, distributions = {
-                "preset": (None, longrun.TUNING_SEED, None),
-                "rates": (longrun.RATE_CANDIDATES, longrun.RATE_TUNING_SEED, None),
-                "filters": (longrun.FILTER_CANDIDATES, longrun.FILTER_TUNING_SEED,
-                            longrun.PLANT_UNCERTAIN),
-                "kappa": (longrun.KAPPA_CANDIDATES, longrun.FILTER_TUNING_SEED,
-                          longrun.PLANT_UNCERTAIN),
-                "preset-rates": (longrun.PRESET_RATE_CANDIDATES, longrun.FILTER_TUNING_SEED,
-                                 longrun.PLANT_UNCERTAIN),
-                "preset-gamma": (longrun.PRESET_GAMMA_CANDIDATES, longrun.FILTER_TUNING_SEED,
-                                 longrun.PLANT_UNCERTAIN),
-                "preset-step": (longrun.PRESET_STEP_CANDIDATES, longrun.FILTER_TUNING_SEED,
-                                longrun.PLANT_UNCERTAIN),
-            }[args.candidates]
+            candidates, seed, distributions = longrun.CANDIDATE_SETS[args.candidates]
             res = longrun.tune_preset(
                 args.draws or 6, args.preset_trials, executor=executor, out=out,
                 progress=not args.quiet, test=args.test, candidates=candidates, seed=seed,
@@ -494,25 +481,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="measure the learning-rate candidates side by side on plants drawn "
                          "with longrun.TUNING_SEED (--draws plants, 150 trials; writes "
                          "tune_preset.json): the procedure behind paper.ROBUST's rate")
-    lr.add_argument("--candidates",
-                    choices=("preset", "rates", "filters", "kappa", "preset-rates",
-                             "preset-gamma", "preset-step"),
-                    default="preset",
-                    help="with --tune-preset: longrun.CANDIDATES on longrun.TUNING_SEED's "
-                         "plants (preset), the normalised rates longrun.RATE_CANDIDATES on "
-                         "longrun.RATE_TUNING_SEED's (rates), or the velocity filter's cutoffs "
-                         "longrun.FILTER_CANDIDATES on longrun.FILTER_TUNING_SEED's plants of "
-                         "longrun.PLANT_UNCERTAIN (filters), kappa at the 25 Hz cutoff "
-                         "longrun.KAPPA_CANDIDATES on the same plants (kappa), or the rates "
-                         "rechecked at that cutoff and kappa, longrun.PRESET_RATE_CANDIDATES "
-                         "(preset-rates), the rate's gamma rechecked there, "
-                         "longrun.PRESET_GAMMA_CANDIDATES (preset-gamma), or a step per "
-                         "update against one per second, longrun.PRESET_STEP_CANDIDATES "
-                         "(preset-step)")
+    from neuroadaptive.longrun import CANDIDATE_SETS
+    lr.add_argument("--candidates", choices=tuple(CANDIDATE_SETS), default="preset",
+                    help="with --tune-preset: the round of longrun.CANDIDATE_SETS to run "
+                         "(its candidates on plants drawn with its own seed): the rate "
+                         "(preset), its norms (rates), the filter cutoff (filters), kappa at "
+                         "it (kappa), then the rate's norm, gamma and step rechecked there "
+                         "(preset-rates, preset-gamma, preset-step)")
     lr.add_argument("--test", choices=("learns", "strict"), default="learns",
                     help="with --tune-preset: count a run that learns (the rule behind the "
                          "preset's rate), or (strict) one that learns and lasts (the rule "
-                         "behind its filter cutoff and kappa)")
+                         "behind its filter cutoff, kappa and step)")
     lr.add_argument("--preset-trials", type=int, default=150,
                     help="with --tune-preset: trials per run (the strict test judges the "
                          "lasting over all of them)")

@@ -128,16 +128,18 @@ FILTER_CANDIDATES: Candidates = {
 #: trials so that "lasts" sees a long run. Its choice is `paper.ROBUST`'s kappa.
 KAPPA_CANDIDATES: Candidates = {
     f"error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa {k:g}": (
-        ("error_normalized",), {"kappa": k, "filter_hz": 25.0, "gamma": 0.2, "epsilon": 0.1})
+        ("error_normalized",), {"filter_hz": 25.0, "epsilon": 0.1, "kappa": k, "gamma": 0.2})
     for k in (2e-3, 5e-3, 1e-2, 2e-2)
 }
+#: The rounds after `KAPPA_CANDIDATES`: its choice, kappa = 1e-2, at the 25 Hz cutoff.
+LATER_ROUNDS: dict[str, Any] = {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1}
 #: The rate's three norms of `RATE_CANDIDATES` at gamma = 0.2, rechecked at the cutoff and
 #: kappa that `KAPPA_CANDIDATES` chose, on the same plants, 500 trials, the strict test (CLI:
 #: `neuroadaptive longrun --tune-preset --candidates preset-rates --test strict --preset-trials
 #: 500`): whether the rate chosen at 12.5 Hz is still the one to keep at 25 Hz.
 PRESET_RATE_CANDIDATES: Candidates = {
     f"{rule} eps 0.1, gamma 0.2, filter 25 Hz, kappa 0.01": (
-        (rule,), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1, "gamma": 0.2})
+        (rule,), {**LATER_ROUNDS, "gamma": 0.2})
     for rule in ("error_normalized", "output_error_normalized", "learning_error_normalized")
 }
 #: The preset's gamma rechecked at the cutoff and kappa that `KAPPA_CANDIDATES` chose (it was
@@ -147,7 +149,7 @@ PRESET_RATE_CANDIDATES: Candidates = {
 #: the Monte Carlo learn too slowly.
 PRESET_GAMMA_CANDIDATES: Candidates = {
     f"error_normalized eps 0.1, gamma {g:g}, filter 25 Hz, kappa 0.01": (
-        ("error_normalized",), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1, "gamma": g})
+        ("error_normalized",), {**LATER_ROUNDS, "gamma": g})
     for g in (0.2, 0.3, 0.4, 0.6)
 }
 #: The step per update (the rounds above) against a step per second, `paper.robust_changes`'
@@ -158,15 +160,25 @@ PRESET_GAMMA_CANDIDATES: Candidates = {
 #: --test strict --preset-trials 500`); its choice is `paper.ROBUST`'s rate.
 PRESET_STEP_CANDIDATES: Candidates = {
     "error_normalized eps 0.1, gamma 0.2 per update, filter 25 Hz, kappa 0.01": (
-        ("error_normalized",), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1, "gamma": 0.2}),
+        ("error_normalized",), {**LATER_ROUNDS, "gamma": 0.2}),
     "error_normalized eps 0.1, gamma 20 /s, filter 25 Hz, kappa 0.01": (
-        ("error_normalized",), {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1,
-                                "gamma_per_s": 20.0}),
+        ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0}),
 }
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
     k: v for k, v in UNCERTAIN.items() if k != "filter_omega_f"}
+#: Every `tune_preset` round by its CLI name (`neuroadaptive longrun --tune-preset --candidates
+#: NAME`): (candidates, the seed of its plants, their distributions; None: `sweep.UNCERTAIN`).
+CANDIDATE_SETS: dict[str, tuple[Candidates, int, dict[str, tuple[str, float, float]] | None]] = {
+    "preset": (CANDIDATES, TUNING_SEED, None),
+    "rates": (RATE_CANDIDATES, RATE_TUNING_SEED, None),
+    "filters": (FILTER_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "kappa": (KAPPA_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "preset-rates": (PRESET_RATE_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "preset-gamma": (PRESET_GAMMA_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "preset-step": (PRESET_STEP_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+}
 #: The fields of a `tune_preset` candidate that change the loop without the network too: a
 #: candidate whose config differs from the experiment's in one is judged against the baseline
 #: with it.
@@ -243,12 +255,16 @@ def tune_preset(draws: int = 6, trials: int = LEARNS["trials"], *,
                             out=folder / f"{name}.csv" if folder else None)
                 return {r["sample"]: r.get("final_rms_deg") for r in ref.records()}
 
-            common = baselines(plain, f"preset-exp{n}-baseline")
+            # One baseline per loop: candidates that share one (the later rounds' 25 Hz) share
+            # its baselines, named after the first candidate with it.
+            loops = {(): baselines(plain, f"preset-exp{n}-baseline")}
             for i, (label, (mods, ch)) in enumerate(candidates.items()):
                 cfg = candidate_config(n, mods, ch)
                 loop = loop_changes(cfg, plain)
-                base = (baselines(plain.replace(**loop), f"preset-exp{n}-baseline-{i}")
-                        if loop else common)
+                key = tuple(loop.items())
+                if key not in loops:
+                    loops[key] = baselines(plain.replace(**loop), f"preset-exp{n}-baseline-{i}")
+                base = loops[key]
                 table = sweep(cfg, trials=trials, samples=draws, seed=seed, executor=executor,
                               distributions=distributions, curves=True, progress=progress,
                               out=folder / f"preset-exp{n}-{i}.csv" if folder else None)

@@ -142,10 +142,11 @@ VARIANTS = ("as_stated", "learning", "robust")
 #: torque limit; docs/paper.md#r5-what-is-known-about-boundedness); and the learning rate of
 #: `neuroadaptive.longrun.tune_preset()` (candidates side by side on plants drawn from
 #: `sweep.UNCERTAIN` with its own seed; rerun with `neuroadaptive longrun --tune-preset --out
-#: DIR`): `modifications` added to the two, with `gamma` (the delta rule's; an integrated rule
-#: takes gamma / h) and `epsilon`; the velocity filter's cutoff `filter_hz` (section 4.1's text,
-#: not its formula: docs/paper.md#d7-the-velocity-filter) and kappa at that cutoff, both from
-#: `tune_preset`'s strict test on drawn plants (`--candidates filters`, then `kappa`).
+#: DIR`): `modifications` added to the two, with the rate `gamma_per_s` (a step per second:
+#: the delta rule's gamma is gamma_per_s h, an integrated rule's gamma_per_s) and `epsilon`;
+#: the velocity filter's cutoff `filter_hz` (section 4.1's text, not its formula:
+#: docs/paper.md#d7-the-velocity-filter), kappa at that cutoff and the step, from
+#: `tune_preset`'s strict test on drawn plants (`--candidates filters`, `kappa`, `preset-step`).
 ROBUST: dict[str, Any] = {"kappa": 1e-2, "nu": 0.0, "bound_factor": 2.0,
                           "modifications": ("error_normalized",), "gamma_per_s": 20.0,
                           "epsilon": 0.1, "filter_hz": 25.0}
@@ -203,8 +204,9 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
                    epsilon: float = ROBUST["epsilon"],
                    filter_hz: float | None = ROBUST["filter_hz"]) -> tuple[Change, ...]:
     """The `robust` variant's changes for `cfg`: the `learning` changes (its leakage replaced
-    by `nu`, its rate by `gamma`), then output smoothing with gain `kappa / h^2`, the projection
-    onto |w| <= `weight_bound(cfg, bound_factor)` and `modifications` with `epsilon`.
+    by `nu`, its rate by `gamma_per_s`), then output smoothing with gain `kappa / h^2`, the
+    projection onto |w| <= `weight_bound(cfg, bound_factor)` and `modifications` with
+    `epsilon`.
 
     The rate is a step per second, `gamma_per_s`: the delta rule's gamma is `gamma_per_s h`
     (0.2 at 100 Hz, 0.4 at 50 Hz) and an integrated rule's is `gamma_per_s` (eq. 12 integrates
