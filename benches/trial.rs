@@ -43,6 +43,7 @@ fn paper_trial(network: bool) -> SimConfig {
                 nu: 2.0,
                 learn: vec![true; 6],
                 robust: Robust::SIGMA,
+                filter: None,
             }),
             trajectory: Sinusoid::paper(),
             filter: (25.0 * PI, 0.707),

@@ -61,6 +61,8 @@ fn network(rule: UpdateRule) -> NetworkConfig {
         nu: 2.0,
         learn: vec![true; 6],
         robust: Robust::SIGMA,
+        // Its own velocity filter (the robust preset's), so its path is counted too.
+        filter: Some(37.5 * PI),
     }
 }
 

@@ -84,6 +84,30 @@ def test_controller_resume_is_bit_identical(tmp_path: Path, update: str, robust:
     assert second.steps == whole.steps
 
 
+def test_a_controller_whose_network_has_its_own_filter_resumes_bit_identically(
+        tmp_path: Path) -> None:
+    cfg = small(network_filter_omega_f=2 * np.pi * 12.5)
+    whole = na.MultirateController(cfg.core_config())
+    ref = _drive(whole, 0, 300)
+    first = na.MultirateController(cfg.core_config())
+    got = _drive(first, 0, 130)
+    first.save(tmp_path / "ctrl.ckpt")
+    second = na.MultirateController(cfg.core_config())
+    second.load(tmp_path / "ctrl.ckpt")
+    got += _drive(second, 130, 300)
+    assert got == ref
+    assert whole.weights is not None and second.weights is not None
+    assert whole.weights.tobytes() == second.weights.tobytes()
+    # Without its own filter it is another controller, which learns otherwise (the torque of
+    # this synthetic drive saturates), and the checkpoint is refused.
+    plain = na.MultirateController(small().core_config())
+    _drive(plain, 0, 300)
+    assert plain.weights is not None and plain.weights.tobytes() != whole.weights.tobytes()
+    plain = na.MultirateController(small().core_config())
+    with pytest.raises(ValueError, match="configuration"):
+        plain.load(tmp_path / "ctrl.ckpt")
+
+
 def test_a_damaged_or_foreign_controller_checkpoint_restores_nothing(tmp_path: Path) -> None:
     cfg = small()
     ctrl = na.MultirateController(cfg.core_config())

@@ -182,6 +182,9 @@ class ExperimentConfig:
     ideal_velocities: bool = False  # True: exact velocities instead of the filter
     filter_omega_f: float = 25.0 * math.pi  # rad/s, the formula's value (text: 25 Hz)
     filter_zeta: float = 0.707
+    # the network's own velocity filter's omega_f (rad/s, zeta as above), which its inputs and
+    # its error zeta are computed from at each sample; None (the paper): the fast loop's filter
+    network_filter_omega_f: float | None = None
     # --- the plant (Table 1, section 4.1) ---
     # the arm: "flexible" or "rigid" (the rigid arm takes the same rotor friction at its joints
     # and the same drive, with the static level only as its Stribeck peak: no stick-slip)
@@ -270,6 +273,9 @@ class ExperimentConfig:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+        v = self.network_filter_omega_f
+        if v is not None and not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ValueError(f"network_filter_omega_f: must be None or finite and > 0, got {v!r}")
         for name, needed in ROBUST_PARAMETERS.items():
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
@@ -408,6 +414,7 @@ class ExperimentConfig:
             "amplitude": tuple(math.radians(a) for a in self.amplitude_deg),
             "period": self.period_s,
             "filter": (self.filter_omega_f, self.filter_zeta),
+            "network_filter": self.network_filter_omega_f,
             "u_max": self.u_max,
             "encoders": self.encoders,
             "ideal_velocities": self.ideal_velocities,

@@ -147,9 +147,12 @@ VARIANTS = ("as_stated", "learning", "robust")
 #: the velocity filter's cutoff `filter_hz` (section 4.1's text, not its formula:
 #: docs/paper.md#d7-the-velocity-filter), kappa at that cutoff and the step, from
 #: `tune_preset`'s strict test on drawn plants (`--candidates filters`, `kappa`, `preset-step`).
+#: `network_filter_hz` (the network's own velocity filter) is off: the strict test chose 18.75
+#: Hz (`--candidates network-filters`) and the Monte Carlo did not confirm it
+#: (docs/paper.md#r3-the-recommended-configuration-and-how-it-was-chosen).
 ROBUST: dict[str, Any] = {"kappa": 1e-2, "nu": 0.0, "bound_factor": 2.0,
                           "modifications": ("error_normalized",), "gamma_per_s": 20.0,
-                          "epsilon": 0.1, "filter_hz": 25.0}
+                          "epsilon": 0.1, "filter_hz": 25.0, "network_filter_hz": None}
 
 
 def weight_bound(cfg: ExperimentConfig, bound_factor: float = ROBUST["bound_factor"]) -> float:
@@ -202,7 +205,9 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
                    gamma_per_s: float = ROBUST["gamma_per_s"],
                    gamma: float | None = None,
                    epsilon: float = ROBUST["epsilon"],
-                   filter_hz: float | None = ROBUST["filter_hz"]) -> tuple[Change, ...]:
+                   filter_hz: float | None = ROBUST["filter_hz"],
+                   network_filter_hz: float | None = ROBUST["network_filter_hz"],
+                   ) -> tuple[Change, ...]:
     """The `robust` variant's changes for `cfg`: the `learning` changes (its leakage replaced
     by `nu`, its rate by `gamma_per_s`), then output smoothing with gain `kappa / h^2`, the
     projection onto |w| <= `weight_bound(cfg, bound_factor)` and `modifications` with
@@ -214,12 +219,18 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
     delta-rule step per update, gamma / h for an integrated rule) overrides it.
 
     `filter_hz` (None: `cfg`'s own filter, unchanged) sets the cutoff of section 4.1's velocity
-    filter, `filter_omega_f = 2 pi filter_hz`, for the fast loop and the network alike. The
+    filter, `filter_omega_f = 2 pi filter_hz`, for the fast loop (and for the network, without
+    `network_filter_hz`). The
     filter's lag at the flexible arm's 2.6 Hz mode is what makes the backstepping loop of
     eqs. (56)-(58) unstable on plants with heavy rotor friction, and an unstable fast loop is
     what the network cannot learn against (docs/paper.md#r4-the-long-run); the paper's text
-    gives 25 Hz, its formula 12.5 Hz (docs/paper.md#d7-the-velocity-filter)."""
+    gives 25 Hz, its formula 12.5 Hz (docs/paper.md#d7-the-velocity-filter).
+    `network_filter_hz` (None: the network reads the fast loop's filter) gives the network a
+    velocity filter of its own with that cutoff (`network_filter_omega_f`): its inputs and its
+    error are sampled at 50-100 Hz, and the loop's 25 Hz filter passes them the encoders'
+    quantisation noise, which the network learns (docs/paper.md#r4-the-long-run)."""
     omega_f = _filter_omega(cfg, filter_hz)
+    network_omega_f = _filter_omega(cfg, network_filter_hz, "network_filter_hz")
     h = 1.0 / cfg.frequency_hz
     learning = [c for c in learning_changes(cfg) if c.field not in ("nu", "gamma")]
     w_max = weight_bound(cfg, bound_factor)
@@ -270,17 +281,25 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
             f"lag of a lower cutoff at the arm's 2.6 Hz mode can make the backstepping loop "
             f"unstable on plants with heavy rotor friction, a growing oscillation that the "
             f"network cannot learn against (docs/paper.md#r4-the-long-run)."),)),
+        *(() if network_omega_f is None else (Change(
+            "network_filter_omega_f", network_omega_f,
+            f"the network's own velocity filter at {network_filter_hz:g} Hz (omega_f = "
+            f"{network_omega_f:.6g} rad/s), the fast loop keeping its own: the network samples "
+            f"its inputs and its error at {cfg.frequency_hz:g} Hz, and the encoders' "
+            f"quantisation noise that the loop's filter passes is what it learns as it "
+            f"settles (docs/paper.md#r4-the-long-run)."),)),
     )
 
 
-def _filter_omega(cfg: ExperimentConfig, filter_hz: float | None) -> float | None:
+def _filter_omega(cfg: ExperimentConfig, filter_hz: float | None,
+                  name: str = "filter_hz") -> float | None:
     """`2 pi filter_hz` (rad/s), validated: a finite number of Hz, > 0 and below the fast
     rate's Nyquist frequency; None stays None."""
     if filter_hz is None:
         return None
     if (isinstance(filter_hz, bool) or not isinstance(filter_hz, int | float)
             or not math.isfinite(filter_hz) or not 0.0 < filter_hz < 0.5 * cfg.fast_hz):
-        raise ValueError(f"filter_hz: must be a number of Hz > 0 and below half the fast rate "
+        raise ValueError(f"{name}: must be a number of Hz > 0 and below half the fast rate "
                          f"({0.5 * cfg.fast_hz:g} Hz), or None, got {filter_hz!r}")
     return 2.0 * math.pi * float(filter_hz)
 

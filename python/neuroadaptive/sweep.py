@@ -561,9 +561,11 @@ def _known_metrics(fut: Future[Any], job: _Job, trials: int, curves: bool) -> di
 
 def _sweep_id(base: ExperimentConfig, swept: Sequence[str], trials: int,
               dists: Mapping[str, Any]) -> str:
-    """A fingerprint of everything that makes a row besides its key."""
+    """A fingerprint of everything that makes a row besides its key. A field at None (an
+    option left off, such as the network's own filter) is left out, so the sweeps written
+    before the field existed resume as before."""
     cfg = {k: v for k, v in base.to_dict().items()
-           if k not in swept and k not in dists and k not in ("name", "notes")}
+           if k not in swept and k not in dists and k not in ("name", "notes") and v is not None}
     text = json.dumps({"base": cfg, "trials": trials,
                        "distributions": {k: list(v) for k, v in sorted(dists.items())}},
                       sort_keys=True)

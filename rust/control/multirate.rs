@@ -98,7 +98,7 @@ pub enum FastLaw {
 }
 
 /// The slow-rate CMAC and its weight update.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Clone, PartialEq)]
 pub struct NetworkConfig {
     /// Layers m (section 4.4; Table 5: 150-400).
     pub layers: usize,
@@ -122,6 +122,36 @@ pub struct NetworkConfig {
     pub learn: Vec<bool>,
     /// The robust modification of the update (sigma, eq. 36, as printed).
     pub robust: Robust,
+    /// The cutoff `omega_f` (rad/s) of the network's own velocity filter (section 4.1's
+    /// filter, with the controller's `zeta`), which its inputs and its error `zeta` are
+    /// computed from at each sample; `None` (the paper): it reads the fast loop's filter. The
+    /// network samples at `1 / h`, so velocity noise above its Nyquist frequency `1 / (2 h)`
+    /// that the fast loop's filter passes aliases into its inputs and its learning signal.
+    pub filter: Option<f64>,
+}
+
+/// The `Debug` rendering is a checkpoint's fingerprint (see
+/// [`MultirateController::fingerprint`]): `filter` appears only when set, so the checkpoints
+/// written before the network had its own filter keep theirs.
+impl std::fmt::Debug for NetworkConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mut d = f.debug_struct("NetworkConfig");
+        d.field("layers", &self.layers)
+            .field("quantization", &self.quantization)
+            .field("memory", &self.memory)
+            .field("norm", &self.norm)
+            .field("seed", &self.seed)
+            .field("period_steps", &self.period_steps)
+            .field("rule", &self.rule)
+            .field("gamma", &self.gamma)
+            .field("nu", &self.nu)
+            .field("learn", &self.learn)
+            .field("robust", &self.robust);
+        if let Some(omega) = self.filter {
+            d.field("filter", &omega);
+        }
+        d.finish()
+    }
 }
 
 /// Everything that fixes a [`MultirateController`].
@@ -231,6 +261,8 @@ struct Network {
     /// Anti-windup's scratch: the sign of each output's torque's saturation.
     saturation: Vec<f64>,
     h: f64,
+    /// Its own velocity filters ([`NetworkConfig::filter`]), or `None`: the fast loop's.
+    filters: Option<[VelocityFilter; 4]>,
 }
 
 /// The fast law resolved once at construction.
@@ -543,8 +575,8 @@ impl MultirateController {
 
     /// A good step (the measurement passed the fault checks).
     fn step_good(&mut self, t: f64, m: &Measurement) -> Result<Vector2<f64>> {
-        let (theta_dot, phi_dot) = match m.velocities {
-            Some((td, pd)) => (td, pd),
+        let ((theta_dot, phi_dot), own) = match m.velocities {
+            Some(v) => (v, None),
             None => self.filter_velocities(m),
         };
         let meas = FlexMeasurement {
@@ -553,6 +585,12 @@ impl MultirateController {
             phi: m.phi,
             phi_dot,
         };
+        // The network reads its own filter's velocities when it has one.
+        let sampled = own.map_or(meas, |(theta_dot, phi_dot)| FlexMeasurement {
+            theta_dot,
+            phi_dot,
+            ..meas
+        });
         let desired = self.cfg.trajectory.sample(t);
         let mut info = StepInfo {
             desired: desired.theta,
@@ -562,8 +600,13 @@ impl MultirateController {
         info.collisions = 0;
         if let Some(net) = self.network.as_mut() {
             if self.steps.is_multiple_of(net.cfg.period_steps as u64) {
-                info.collisions =
-                    net.sample(&self.feedback, &meas, &desired, &mut self.held, &self.limit)?;
+                info.collisions = net.sample(
+                    &self.feedback,
+                    &sampled,
+                    &desired,
+                    &mut self.held,
+                    &self.limit,
+                )?;
                 info.network_sample = true;
             }
         }
@@ -584,19 +627,29 @@ impl MultirateController {
 
     /// Velocity estimates from the angles (section 4.1's filter); the first call sets the
     /// filters at rest at the first angles, so the estimate starts at zero.
-    fn filter_velocities(&mut self, m: &Measurement) -> (Vector2<f64>, Vector2<f64>) {
-        let v = advance_filters(&mut self.filters, !self.guard.filters_set, m);
+    /// The network's own filters ([`NetworkConfig::filter`]) advance with them; their
+    /// estimates are the second value (`None` without them).
+    fn filter_velocities(&mut self, m: &Measurement) -> (Velocities, Option<Velocities>) {
+        let first = !self.guard.filters_set;
+        let v = advance_filters(&mut self.filters, first, m);
+        let own = self.network.as_mut().and_then(|n| n.filters.as_mut());
+        let own = own.map(|f| advance_filters(f, first, m));
         self.guard.filters_set = true;
-        v
+        (v, own)
     }
 
     /// The CMAC inputs of section 4.4 (in [`Arm::network_bounds`]'s order) that a good step
     /// at `(t, m)` would sample, without stepping: the velocity filters advance on copies.
     /// `x` has [`Arm::network_inputs`] entries. No allocation.
     pub fn network_inputs(&self, t: f64, m: &Measurement, x: &mut [f64]) {
+        let own = self.network.as_ref().and_then(|n| n.filters.as_ref());
         let (theta_dot, phi_dot) = match m.velocities {
             Some(v) => v,
-            None => advance_filters(&mut self.filters.clone(), !self.guard.filters_set, m),
+            None => advance_filters(
+                &mut own.unwrap_or(&self.filters).clone(),
+                !self.guard.filters_set,
+                m,
+            ),
         };
         let meas = FlexMeasurement {
             theta: m.theta,
@@ -608,13 +661,12 @@ impl MultirateController {
     }
 }
 
+/// Velocity estimates `(theta', phi')`.
+type Velocities = (Vector2<f64>, Vector2<f64>);
+
 /// The four velocity filters' next estimates from the angles of `m`, set at rest at those
 /// angles first when `first` (the estimate then starts at zero).
-fn advance_filters(
-    filters: &mut [VelocityFilter; 4],
-    first: bool,
-    m: &Measurement,
-) -> (Vector2<f64>, Vector2<f64>) {
+fn advance_filters(filters: &mut [VelocityFilter; 4], first: bool, m: &Measurement) -> Velocities {
     let angles = [m.theta[0], m.theta[1], m.phi[0], m.phi[1]];
     if first {
         for (f, &a) in filters.iter_mut().zip(&angles) {
@@ -666,6 +718,10 @@ impl Network {
             output: vec![0.0; outputs],
             saturation: vec![0.0; outputs],
             h: n.period_steps as f64 * cfg.fast_dt,
+            filters: match n.filter {
+                Some(omega) => Some([VelocityFilter::new(omega, cfg.filter.1, cfg.fast_dt)?; 4]),
+                None => None,
+            },
             cmac,
         })
     }
@@ -781,6 +837,7 @@ mod tests {
                 nu: 2.0,
                 learn: vec![true; 6],
                 robust: Robust::SIGMA,
+                filter: None,
             }),
             trajectory: Sinusoid::paper(),
             filter: (25.0 * PI, 0.707),
@@ -969,6 +1026,51 @@ mod tests {
     }
 
     #[test]
+    fn the_network_can_read_a_velocity_filter_of_its_own() {
+        // The loop's cutoff for the network's own filter: the same estimates, the same bits.
+        let steps = |filter: Option<f64>| {
+            let mut cfg = config(true);
+            cfg.network.as_mut().unwrap().filter = filter;
+            let mut c = MultirateController::new(cfg).unwrap();
+            let mut x = [0.0; 14];
+            let v: Vec<_> = (0..400)
+                .map(|i| {
+                    c.network_inputs(i as f64 * 0.0005, &meas(i), &mut x);
+                    let u = c.step(i as f64 * 0.0005, &meas(i)).unwrap();
+                    (u, x, *c.held())
+                })
+                .collect();
+            v
+        };
+        let plain = steps(None);
+        assert_eq!(steps(Some(25.0 * PI)), plain);
+        // A lower cutoff changes what the network samples (its inputs, hence its terms), and
+        // nothing before its first sample after the filters part.
+        let low = steps(Some(5.0 * PI));
+        assert_eq!(low[0], plain[0], "both filters start at rest");
+        assert!(
+            low.iter().zip(&plain).any(|(a, b)| a.1 != b.1),
+            "the inputs differ"
+        );
+        assert!(
+            low.iter().zip(&plain).any(|(a, b)| a.2 != b.2),
+            "the held terms differ"
+        );
+        let mut cfg = config(true);
+        cfg.network.as_mut().unwrap().filter = Some(-1.0);
+        assert!(
+            MultirateController::new(cfg).is_err(),
+            "an invalid cutoff is refused"
+        );
+        // The fingerprint of a network without its own filter is the one it always had.
+        let net = config(true).network.unwrap();
+        assert!(!format!("{net:?}").contains("filter"));
+        let mut with = net.clone();
+        with.filter = Some(12.5 * PI);
+        assert!(format!("{with:?}").contains("filter"));
+    }
+
+    #[test]
     fn a_checkpoint_rebuilds_its_controller_alone() {
         let mut differing = config(true);
         differing.arm = Arm::Flexible(Stiffness::differing(Vector2::new(3.0, 5.0)).unwrap());
@@ -985,7 +1087,9 @@ mod tests {
         rigid.network.as_mut().unwrap().learn = vec![true; 2];
         let mut pid = config(false);
         pid.law = FastLaw::Pid(PidGains::pretuned());
-        for cfg in [config(true), config(false), differing, rigid, pid] {
+        let mut own = config(true);
+        own.network.as_mut().unwrap().filter = Some(12.5 * PI);
+        for cfg in [config(true), config(false), differing, rigid, pid, own] {
             let mut c = MultirateController::new(cfg.clone()).unwrap();
             for i in 0..90 {
                 c.step(i as f64 * 0.0005, &meas(i)).unwrap();

@@ -128,6 +128,11 @@ pub fn controller<P: Params>(d: &P) -> Result<ControllerConfig, P::Error> {
                     false => 0.0,
                 },
             )?,
+            // The network's own velocity filter's omega_f; absent or None: the loop's.
+            filter: match d.has("network_filter")? {
+                true => Some(d.float("network_filter")?),
+                false => None,
+            },
         }),
         false => None,
     };

@@ -232,6 +232,7 @@ mod tests {
                     nu: 0.01,
                     learn: vec![true; 6],
                     robust,
+                    filter: None,
                 }),
                 trajectory: Sinusoid::paper(),
                 filter: (25.0 * PI, 0.707),

@@ -14,8 +14,10 @@
 //! ```
 //!
 //! then `"PID "` (the PID's integral, 2 f64, has previous (u8), previous error, 2 f64) for the
-//! PID law, and for a controller with a network `"CMAC"` (the network as in a CMAC file) and
-//! `"LRNR"` (the learner's history, [`crate::learn::persist`]).
+//! PID law, and for a controller with a network `"CMAC"` (the network as in a CMAC file),
+//! `"LRNR"` (the learner's history, [`crate::learn::persist`]) and, when the network has its
+//! own velocity filter, `"NFLT"` (its omega_f, f64, then its 4 filters' states, 4 x 2 f64;
+//! absent from earlier files, which read as written).
 //!
 //! A controller checkpoint also holds `"SPEC"`, the configuration itself, so that
 //! [`MultirateController::decode`] rebuilds the controller from the file alone (outside
@@ -167,6 +169,7 @@ fn read_spec(r: &mut Reader<'_>) -> Result<ControllerConfig> {
                 };
                 Robust::from_names(names, deadzone, w_max, smoothing, epsilon)?
             },
+            filter: None, // "NFLT" sets it
         }),
         false => None,
     };
@@ -244,6 +247,15 @@ impl MultirateController {
             let mut w = Writer::new();
             n.learner.write_state(&mut w);
             s.push(*b"LRNR", w.finish());
+            if let (Some(omega), Some(filters)) = (n.cfg.filter, &n.filters) {
+                let mut w = Writer::new();
+                w.f64(omega);
+                for f in filters {
+                    let (s1, s2) = f.state();
+                    w.f64(s1).f64(s2);
+                }
+                s.push(*b"NFLT", w.finish());
+            }
         }
     }
 
@@ -318,6 +330,15 @@ impl MultirateController {
             let mut r = s.reader(*b"LRNR")?;
             n.learner.read_state(&mut r)?;
             r.end()?;
+            if let Some(filters) = &mut n.filters {
+                let mut r = s.reader(*b"NFLT")?;
+                r.f64()?; // its omega_f, in the configuration the fingerprint matched
+                for f in filters {
+                    let s1 = r.f64()?;
+                    f.set_state((s1, r.f64()?));
+                }
+                r.end()?;
+            }
         }
         Ok(())
     }
@@ -348,11 +369,20 @@ impl MultirateController {
             ));
         };
         let mut r = Reader::new(*b"SPEC", spec);
-        let cfg = read_spec(&mut r).map_err(|e| match e {
+        let mut cfg = read_spec(&mut r).map_err(|e| match e {
             Error::InvalidArgument { .. } => r.error(e),
             e => e,
         })?;
         r.end()?;
+        // The network's own filter (later than SPEC's layout) is in "NFLT" when it has one.
+        if let Some(b) = s.get(b"NFLT") {
+            let mut r = Reader::new(*b"NFLT", b);
+            let omega = r.f64()?;
+            match cfg.network.as_mut() {
+                Some(n) => n.filter = Some(omega),
+                None => return Err(r.error("a network filter without a network")),
+            }
+        }
         let mut c = MultirateController::new(cfg).map_err(|e| r.error(e))?;
         persist::check_config(&s, &c.fingerprint(), "controller")?;
         c.read_sections(&s)?;
