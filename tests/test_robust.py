@@ -621,7 +621,9 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
             assert cfg.smoothing == pytest.approx(ch["kappa"] * exp.frequency_hz**2)
         # The candidate at kappa = 1e-2 is the preset itself with the step per update it had
         # then (gamma = 0.2), to the bit.
-        then = paper.variant(exp, "robust", gamma=0.2)
+        # The rounds before the network's own filter ran without it (`before`).
+        before = paper.variant(exp, "robust", network_filter_hz=None)
+        then = paper.variant(exp, "robust", gamma=0.2, network_filter_hz=None)
         chosen = longrun.KAPPA_CANDIDATES[
             "error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa 0.01"]
         assert paper.ROBUST["kappa"] == chosen[1]["kappa"]
@@ -637,22 +639,47 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
         assert longrun.candidate_config(n, *gammas[0.2]) == then
         for g, (mods, ch) in gammas.items():
             cfg = longrun.candidate_config(n, mods, ch)
-            assert cfg == paper.variant(exp, "robust").replace(gamma=g)
+            assert cfg == before.replace(gamma=g)
         # The step per second: today's preset, and the runs of that round at 0.2 per update
         # for experiment 2 (100 Hz) and 0.4 for experiment 4 (50 Hz).
         per_update, per_second = longrun.PRESET_STEP_CANDIDATES.values()
         assert longrun.candidate_config(n, *per_update) == then
-        assert longrun.candidate_config(n, *per_second) == paper.variant(exp, "robust")
+        assert longrun.candidate_config(n, *per_second) == before
         assert longrun.candidate_config(n, *per_second) == longrun.candidate_config(
             n, *gammas[{2: 0.2, 4: 0.4}[n]])
+        # epsilon, the bound, the loop's filter and the network's own rechecked under the step
+        # per second: today's preset first, the rest differ from it in that field alone.
+        for cands, field in ((longrun.PRESET_EPSILON_CANDIDATES, "epsilon"),
+                             (longrun.PRESET_BOUND_CANDIDATES, "w_max"),
+                             (longrun.PRESET_FILTER_CANDIDATES, "filter_omega_f"),
+                             (longrun.NETWORK_FILTER_CANDIDATES, "network_filter_omega_f")):
+            cfgs = [longrun.candidate_config(n, *c) for c in cands.values()]
+            assert cfgs[0] == before
+            for cfg in cfgs[1:]:
+                assert cfg == cfgs[0].replace(**{field: getattr(cfg, field)})
+                assert getattr(cfg, field) != getattr(cfgs[0], field)
+        # The network-filters round chose the network's own filter at 18.75 Hz (the Monte
+        # Carlo did not confirm it: the preset keeps none), `network_filter_hz=18.75`.
+        chosen = longrun.NETWORK_FILTER_CANDIDATES[
+            "error_normalized eps 0.1, gamma 20 /s, filter 25 Hz, kappa 0.01, network filter "
+            "18.75 Hz"]
+        assert paper.ROBUST["network_filter_hz"] is None
+        assert longrun.candidate_config(n, *chosen) == paper.variant(exp, "robust",
+                                                                     network_filter_hz=18.75)
+        bounds = [ch["bound_factor"] for _, ch in longrun.PRESET_BOUND_CANDIDATES.values()]
+        assert [longrun.candidate_config(n, *c).w_max for c in
+                longrun.PRESET_BOUND_CANDIDATES.values()] == pytest.approx(
+            [paper.weight_bound(exp, b) for b in bounds])
         # The first rounds keep the variant they ran on: kappa 2e-3 at the default filter and
         # the step per update 0.2.
         first = longrun.candidate_config(
             n, *longrun.CANDIDATES["error_normalized eps 0.1, gamma 0.2"])
-        assert first == paper.variant(exp, "robust", kappa=2e-3, filter_hz=None, gamma=0.2)
+        assert first == paper.variant(exp, "robust", kappa=2e-3, filter_hz=None, gamma=0.2,
+                                      network_filter_hz=None)
         assert first.filter_omega_f == exp.filter_omega_f
     from neuroadaptive.cli import build_parser
-    for name in ("kappa", "preset-rates", "preset-gamma", "preset-step"):
+    for name in ("kappa", "preset-rates", "preset-gamma", "preset-step", "preset-epsilon",
+                 "preset-bound", "preset-filters", "network-filters"):
         args = build_parser().parse_args(["longrun", "--out", "x", "--candidates", name])
         assert args.candidates == name
 
@@ -702,6 +729,11 @@ def test_the_filter_cutoff_is_a_robust_parameter_of_the_preset():
     assert paper.variant(cfg, "robust", filter_hz=25.0) == robust
     assert paper.variant_changes(cfg, "robust") == paper.robust_changes(cfg)
     assert [c.field for c in paper.robust_changes(cfg)][-1] == "filter_omega_f"
+    # The network's own filter is an option of the preset, off by default.
+    assert robust.network_filter_omega_f is None
+    own_filter = paper.robust_changes(cfg, network_filter_hz=18.75)
+    assert [c.field for c in own_filter][-1] == "network_filter_omega_f"
+    assert own_filter[-1].value == 2.0 * math.pi * 18.75
     # None keeps cfg's own filter (the formula's 12.5 Hz) and changes nothing else.
     own = paper.variant(cfg, "robust", filter_hz=None)
     assert own.filter_omega_f == cfg.filter_omega_f
@@ -717,6 +749,29 @@ def test_the_filter_cutoff_is_a_robust_parameter_of_the_preset():
         paper.variant(cfg, "learning", filter_hz=25.0)
     with pytest.raises(ValueError, match="kapa"):
         paper.variant(cfg, "robust", kapa=1e-3)
+
+
+def test_the_network_can_have_a_velocity_filter_of_its_own():
+    cfg = paper.variant(paper.experiment(4, plant="calibrated"), "robust")
+    assert cfg.network_filter_omega_f is None  # as the paper: the network reads the loop's
+    assert paper.experiment(4).network_filter_omega_f is None
+    ref = na.run(cfg, 2).rms_deg
+    # The loop's cutoff for the network's own filter: the same estimates, the same bits.
+    same = na.run(cfg.replace(network_filter_omega_f=cfg.filter_omega_f), 2).rms_deg
+    assert same.tobytes() == ref.tobytes()
+    # A lower cutoff changes what the network learns from, not the loop without it.
+    low = paper.variant(paper.experiment(4, plant="calibrated"), "robust",
+                        network_filter_hz=12.5)
+    assert low.network_filter_omega_f == 2.0 * math.pi * 12.5
+    assert low.replace(network_filter_omega_f=None) == cfg
+    assert na.run(low, 2).rms_deg.tobytes() != ref.tobytes()
+    assert (na.run(low.replace(network=False), 1).rms_deg.tobytes()
+            == na.run(cfg.replace(network=False), 1).rms_deg.tobytes())
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="network_filter_omega_f"):
+            cfg.replace(network_filter_omega_f=bad)
+        with pytest.raises(ValueError, match="network_filter_hz"):
+            paper.variant(cfg, "robust", network_filter_hz=bad)
 
 
 def test_the_filter_lag_destabilises_the_fast_loop_under_heavy_rotor_friction():

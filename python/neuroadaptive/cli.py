@@ -486,8 +486,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --tune-preset: the round of longrun.CANDIDATE_SETS to run "
                          "(its candidates on plants drawn with its own seed): the rate "
                          "(preset), its norms (rates), the filter cutoff (filters), kappa at "
-                         "it (kappa), then the rate's norm, gamma and step rechecked there "
-                         "(preset-rates, preset-gamma, preset-step)")
+                         "it (kappa), then the rate's norm, gamma, step, epsilon, bound and "
+                         "cutoff rechecked there (preset-rates, preset-gamma, preset-step, "
+                         "preset-epsilon, preset-bound, preset-filters) and the network's own "
+                         "filter (network-filters)")
     lr.add_argument("--test", choices=("learns", "strict"), default="learns",
                     help="with --tune-preset: count a run that learns (the rule behind the "
                          "preset's rate), or (strict) one that learns and lasts (the rule "

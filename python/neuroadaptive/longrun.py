@@ -68,7 +68,7 @@ Candidates = dict[str, tuple[tuple[str, ...], dict[str, Any]]]
 #: The `robust` variant the first rounds of `tune_preset` (the rate, then the filter) were
 #: measured on: output smoothing with kappa = 2e-3 at the default 12.5 Hz filter. Their
 #: candidates keep it, so that each round reruns as it ran.
-FIRST_ROUNDS: dict[str, Any] = {"kappa": 2e-3, "filter_hz": None}
+FIRST_ROUNDS: dict[str, Any] = {"kappa": 2e-3, "filter_hz": None, "network_filter_hz": None}
 #: The candidates `tune_preset` measures side by side, each on top of the `robust` variant
 #: (`FIRST_ROUNDS`' smoothing and the projection bound of `paper.robust_changes`).
 #: `gamma` is the delta rule's (an integrated rule takes gamma / h). `error_normalized`'s rate
@@ -128,11 +128,13 @@ FILTER_CANDIDATES: Candidates = {
 #: trials so that "lasts" sees a long run. Its choice is `paper.ROBUST`'s kappa.
 KAPPA_CANDIDATES: Candidates = {
     f"error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa {k:g}": (
-        ("error_normalized",), {"filter_hz": 25.0, "epsilon": 0.1, "kappa": k, "gamma": 0.2})
+        ("error_normalized",), {"filter_hz": 25.0, "epsilon": 0.1, "kappa": k, "gamma": 0.2,
+                                "network_filter_hz": None})
     for k in (2e-3, 5e-3, 1e-2, 2e-2)
 }
 #: The rounds after `KAPPA_CANDIDATES`: its choice, kappa = 1e-2, at the 25 Hz cutoff.
-LATER_ROUNDS: dict[str, Any] = {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1}
+LATER_ROUNDS: dict[str, Any] = {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1,
+                                "network_filter_hz": None}
 #: The rate's three norms of `RATE_CANDIDATES` at gamma = 0.2, rechecked at the cutoff and
 #: kappa that `KAPPA_CANDIDATES` chose, on the same plants, 500 trials, the strict test (CLI:
 #: `neuroadaptive longrun --tune-preset --candidates preset-rates --test strict --preset-trials
@@ -164,6 +166,51 @@ PRESET_STEP_CANDIDATES: Candidates = {
     "error_normalized eps 0.1, gamma 20 /s, filter 25 Hz, kappa 0.01": (
         ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0}),
 }
+#: epsilon under the step per second that `PRESET_STEP_CANDIDATES` chose (epsilon was chosen
+#: with the first rate, at 0.2 per update, 12.5 Hz and kappa = 2e-3, `CANDIDATES`), on the same
+#: plants, 500 trials, the strict test (CLI: `--candidates preset-epsilon --test strict
+#: --preset-trials 500`). `error_normalized`'s rate gamma / (epsilon + ||zeta||) is largest,
+#: gamma / epsilon, where the error is smallest, so epsilon sets the rate near convergence
+#: (where measurement noise drives the weights) and gamma the bounded step far from it.
+PRESET_EPSILON_CANDIDATES: Candidates = {
+    f"error_normalized eps {e:g}, gamma 20 /s, filter 25 Hz, kappa 0.01": (
+        ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "epsilon": e})
+    for e in (0.1, 0.2, 0.4)
+}
+#: The projection's bound under today's preset: `paper.weight_bound`'s `bound_factor`, the
+#: multiple of the torque limit the network's output may reach (2 since the projection was
+#: built, never measured against another), on the same plants, 1000 trials (at 500 the preset
+#: passes all 12 runs, and every Monte Carlo draw has weights at the bound), the strict test
+#: (CLI: `--candidates preset-bound --test strict --preset-trials 1000`).
+PRESET_BOUND_CANDIDATES: Candidates = {
+    f"error_normalized eps 0.1, gamma 20 /s, filter 25 Hz, kappa 0.01, bound {b:g} u_max": (
+        ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "bound_factor": b})
+    for b in (2.0, 4.0, 8.0)
+}
+#: The velocity filter's cutoff rechecked under today's preset (it was chosen at 0.2 per update
+#: and kappa = 2e-3, `FILTER_CANDIDATES`): the preset's 25 Hz and two lower cutoffs, which pass
+#: less of the encoders' quantisation noise to the feedback and the network, on the same plants,
+#: 500 trials, the strict test (CLI: `--candidates preset-filters --test strict --preset-trials
+#: 500`).
+PRESET_FILTER_CANDIDATES: Candidates = {
+    f"error_normalized eps 0.1, gamma 20 /s, filter {hz:g} Hz, kappa 0.01": (
+        ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "filter_hz": hz})
+    for hz in (25.0, 21.875, 18.75)
+}
+#: The network's own velocity filter under today's preset (`paper.robust_changes`'
+#: `network_filter_hz`; the fast loop keeps its 25 Hz): none (the preset: the network reads the
+#: loop's filter) against 18.75 and 12.5 Hz. The network samples at 50-100 Hz, and the loop's
+#: 25 Hz filter passes the encoders' quantisation noise up to and past the network's Nyquist
+#: frequency into its inputs and its error; `PRESET_FILTER_CANDIDATES` showed that a lower
+#: cutoff for the loop itself makes the loop unstable on these plants. The same plants, 500
+#: trials, the strict test (CLI: `--candidates network-filters --test strict --preset-trials
+#: 500`).
+NETWORK_FILTER_CANDIDATES: Candidates = {
+    f"error_normalized eps 0.1, gamma 20 /s, filter 25 Hz, kappa 0.01, network filter "
+    f"{'none' if hz is None else f'{hz:g} Hz'}": (
+        ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "network_filter_hz": hz})
+    for hz in (None, 18.75, 12.5)
+}
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
@@ -178,6 +225,10 @@ CANDIDATE_SETS: dict[str, tuple[Candidates, int, dict[str, tuple[str, float, flo
     "preset-rates": (PRESET_RATE_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "preset-gamma": (PRESET_GAMMA_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "preset-step": (PRESET_STEP_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "preset-epsilon": (PRESET_EPSILON_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "preset-bound": (PRESET_BOUND_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "preset-filters": (PRESET_FILTER_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "network-filters": (NETWORK_FILTER_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
 }
 #: The fields of a `tune_preset` candidate that change the loop without the network too: a
 #: candidate whose config differs from the experiment's in one is judged against the baseline
@@ -200,10 +251,12 @@ def candidate_config(n: int, modifications: Sequence[str],
                      changes: dict[str, Any]) -> ExperimentConfig:
     """Experiment `n` in the `robust` variant with a `tune_preset` candidate: output smoothing,
     the projection bound, plus `modifications`, and `changes`: the variant's own `kappa`,
-    `filter_hz` and `gamma_per_s` (`paper.robust_changes`; absent: `paper.ROBUST`'s), then
-    config fields (a delta-rule `gamma` becomes gamma / h for an integrated rule)."""
+    `filter_hz`, `gamma_per_s`, `bound_factor` and `network_filter_hz`
+    (`paper.robust_changes`; absent: `paper.ROBUST`'s), then config fields (a delta-rule
+    `gamma` becomes gamma / h for an integrated rule)."""
     ch = dict(changes)
-    preset = {k: ch.pop(k) for k in ("kappa", "filter_hz", "gamma_per_s") if k in ch}
+    preset = {k: ch.pop(k) for k in ("kappa", "filter_hz", "gamma_per_s", "bound_factor",
+                                     "network_filter_hz") if k in ch}
     cfg = paper.variant(paper.experiment(n), "robust", **preset)
     if "gamma" in ch and cfg.update != "delta":
         ch["gamma"] = ch["gamma"] * cfg.frequency_hz
