@@ -767,7 +767,7 @@ def test_the_network_can_have_a_velocity_filter_of_its_own():
     assert na.run(low, 2).rms_deg.tobytes() != ref.tobytes()
     assert (na.run(low.replace(network=False), 1).rms_deg.tobytes()
             == na.run(cfg.replace(network=False), 1).rms_deg.tobytes())
-    for bad in (0.0, -1.0, math.nan, math.inf):
+    for bad in (0.0, -1.0, math.nan, math.inf, True, "12.5"):
         with pytest.raises(ValueError, match="network_filter_omega_f"):
             cfg.replace(network_filter_omega_f=bad)
         with pytest.raises(ValueError, match="network_filter_hz"):

@@ -274,7 +274,8 @@ class ExperimentConfig:
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
         v = self.network_filter_omega_f
-        if v is not None and not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)
+                              or not math.isfinite(v) or v <= 0):
             raise ValueError(f"network_filter_omega_f: must be None or finite and > 0, got {v!r}")
         for name, needed in ROBUST_PARAMETERS.items():
             v = getattr(self, name)

@@ -1044,8 +1044,7 @@ mod tests {
         };
         let plain = steps(None);
         assert_eq!(steps(Some(25.0 * PI)), plain);
-        // A lower cutoff changes what the network samples (its inputs, hence its terms), and
-        // nothing before its first sample after the filters part.
+        // A lower cutoff changes what the network samples: its inputs, hence its terms.
         let low = steps(Some(5.0 * PI));
         assert_eq!(low[0], plain[0], "both filters start at rest");
         assert!(
