@@ -250,18 +250,11 @@ def trials_to(rms_deg: Sequence[float], level: float) -> int | None:
 def candidate_config(n: int, modifications: Sequence[str],
                      changes: dict[str, Any]) -> ExperimentConfig:
     """Experiment `n` in the `robust` variant with a `tune_preset` candidate: output smoothing,
-    the projection bound, plus `modifications`, and `changes`: the variant's own `kappa`,
-    `filter_hz`, `gamma_per_s`, `bound_factor` and `network_filter_hz`
-    (`paper.robust_changes`; absent: `paper.ROBUST`'s), then config fields (a delta-rule
-    `gamma` becomes gamma / h for an integrated rule)."""
-    ch = dict(changes)
-    preset = {k: ch.pop(k) for k in ("kappa", "filter_hz", "gamma_per_s", "bound_factor",
-                                     "network_filter_hz") if k in ch}
-    cfg = paper.variant(paper.experiment(n), "robust", **preset)
-    if "gamma" in ch and cfg.update != "delta":
-        ch["gamma"] = ch["gamma"] * cfg.frequency_hz
-    return cfg.replace(robust=("output_smoothing", "projection", *modifications),
-                       epsilon=ch.pop("epsilon", 0.0), **ch)
+    the projection bound, plus `modifications`, and `changes`, keywords of
+    `paper.robust_changes` (absent: `paper.ROBUST`'s; a `gamma` is the delta rule's step per
+    update, gamma / h for an integrated rule)."""
+    return paper.variant(paper.experiment(n), "robust", modifications=tuple(modifications),
+                         **changes)
 
 
 def _check_test(test: str) -> None:
