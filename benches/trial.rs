@@ -44,6 +44,7 @@ fn paper_trial(network: bool) -> SimConfig {
                 learn: vec![true; 6],
                 robust: Robust::SIGMA,
                 filter: None,
+                link_error: None,
             }),
             trajectory: Sinusoid::paper(),
             filter: (25.0 * PI, 0.707),

@@ -63,6 +63,8 @@ fn network(rule: UpdateRule) -> NetworkConfig {
         robust: Robust::SIGMA,
         // Its own velocity filter (the robust preset's), so its path is counted too.
         filter: Some(37.5 * PI),
+        // The link error in u_k's learning error, so its path is counted too.
+        link_error: Some(0.3),
     }
 }
 

@@ -84,9 +84,11 @@ def test_controller_resume_is_bit_identical(tmp_path: Path, update: str, robust:
     assert second.steps == whole.steps
 
 
-def test_a_controller_whose_network_has_its_own_filter_resumes_bit_identically(
-        tmp_path: Path) -> None:
-    cfg = small(network_filter_omega_f=2 * np.pi * 12.5)
+@pytest.mark.parametrize("option", [{"network_filter_omega_f": 2 * np.pi * 12.5},
+                                    {"link_error": 0.3}], ids=["own filter", "link error"])
+def test_a_controller_with_a_network_option_resumes_bit_identically(
+        tmp_path: Path, option: dict[str, float]) -> None:
+    cfg = small(**option)
     whole = na.MultirateController(cfg.core_config())
     ref = _drive(whole, 0, 300)
     first = na.MultirateController(cfg.core_config())
@@ -98,8 +100,8 @@ def test_a_controller_whose_network_has_its_own_filter_resumes_bit_identically(
     assert got == ref
     assert whole.weights is not None and second.weights is not None
     assert whole.weights.tobytes() == second.weights.tobytes()
-    # Without its own filter it is another controller, which learns otherwise (the torque of
-    # this synthetic drive saturates), and the checkpoint is refused.
+    # Without the option it is another controller, which learns otherwise (the torque of this
+    # synthetic drive saturates), and the checkpoint is refused.
     plain = na.MultirateController(small().core_config())
     _drive(plain, 0, 300)
     assert plain.weights is not None and plain.weights.tobytes() != whole.weights.tobytes()

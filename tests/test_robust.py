@@ -652,7 +652,8 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
         for cands, field in ((longrun.PRESET_EPSILON_CANDIDATES, "epsilon"),
                              (longrun.PRESET_BOUND_CANDIDATES, "w_max"),
                              (longrun.PRESET_FILTER_CANDIDATES, "filter_omega_f"),
-                             (longrun.NETWORK_FILTER_CANDIDATES, "network_filter_omega_f")):
+                             (longrun.NETWORK_FILTER_CANDIDATES, "network_filter_omega_f"),
+                             (longrun.LINK_ERROR_CANDIDATES, "link_error")):
             cfgs = [longrun.candidate_config(n, *c) for c in cands.values()]
             assert cfgs[0] == before
             for cfg in cfgs[1:]:
@@ -679,7 +680,7 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
         assert first.filter_omega_f == exp.filter_omega_f
     from neuroadaptive.cli import build_parser
     for name in ("kappa", "preset-rates", "preset-gamma", "preset-step", "preset-epsilon",
-                 "preset-bound", "preset-filters", "network-filters"):
+                 "preset-bound", "preset-filters", "network-filters", "link-error"):
         args = build_parser().parse_args(["longrun", "--out", "x", "--candidates", name])
         assert args.candidates == name
 
@@ -772,6 +773,29 @@ def test_the_network_can_have_a_velocity_filter_of_its_own():
             cfg.replace(network_filter_omega_f=bad)
         with pytest.raises(ValueError, match="network_filter_hz"):
             paper.variant(cfg, "robust", network_filter_hz=bad)
+
+
+def test_the_torque_outputs_can_learn_from_the_link_error_too():
+    cfg = paper.variant(paper.experiment(4, plant="calibrated"), "robust")
+    assert cfg.link_error is None  # as the paper: u_k learns from z_3 alone (eq. 36)
+    ref = na.run(cfg, 2)
+    # c = 0 is z_3 alone, to the bit; c > 0 changes what u_k learns, not the loop without it.
+    assert na.run(cfg.replace(link_error=0.0), 2).rms_deg.tobytes() == ref.rms_deg.tobytes()
+    linked = paper.variant(paper.experiment(4, plant="calibrated"), "robust", link_error=0.3)
+    assert linked.link_error == 0.3 and linked.replace(link_error=None) == cfg
+    got = na.run(linked, 2)
+    assert got.rms_deg[0] != ref.rms_deg[0]
+    assert got.max_weight[0] != ref.max_weight[0]
+    assert (na.run(linked.replace(network=False), 1).rms_deg.tobytes()
+            == na.run(cfg.replace(network=False), 1).rms_deg.tobytes())
+    change = paper.robust_changes(cfg, link_error=0.3)[-1]
+    assert (change.field, change.value) == ("link_error", 0.3)
+    assert "z_3 + 0.3 z_1" in change.reason
+    for bad in (-1.0, math.nan, math.inf, True, "0.3"):
+        with pytest.raises(ValueError, match="link_error"):
+            cfg.replace(link_error=bad)
+    with pytest.raises(ValueError, match="flexible"):
+        paper.experiment(4).replace(plant="rigid", learn=(True, True), link_error=0.3)
 
 
 def test_the_filter_lag_destabilises_the_fast_loop_under_heavy_rotor_friction():

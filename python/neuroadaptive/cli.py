@@ -488,8 +488,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "(preset), its norms (rates), the filter cutoff (filters), kappa at "
                          "it (kappa), then the rate's norm, gamma, step, epsilon, bound and "
                          "cutoff rechecked there (preset-rates, preset-gamma, preset-step, "
-                         "preset-epsilon, preset-bound, preset-filters) and the network's own "
-                         "filter (network-filters)")
+                         "preset-epsilon, preset-bound, preset-filters), the network's own "
+                         "filter (network-filters) and the error the torque outputs learn "
+                         "from (link-error)")
     lr.add_argument("--test", choices=("learns", "strict"), default="learns",
                     help="with --tune-preset: count a run that learns (the rule behind the "
                          "preset's rate), or (strict) one that learns and lasts (the rule "

@@ -185,6 +185,12 @@ class ExperimentConfig:
     # the network's own velocity filter's omega_f (rad/s, zeta as above), which its inputs and
     # its error zeta are computed from at each sample; None (the paper): the fast loop's filter
     network_filter_omega_f: float | None = None
+    # the weight c of the link error z_1 in the error the torque outputs u_k learn from,
+    # z_3 + c z_1 in place of eq. (36)'s z_3 (flexible arm); None (the paper): z_3 alone
+    link_error: float | None = None
+    # the weight c of the link error z_1 in the error the torque outputs u_k learn from,
+    # z_3 + c z_1 in place of eq. (36)'s z_3 (flexible arm); None (the paper): z_3 alone
+    link_error: float | None = None
     # --- the plant (Table 1, section 4.1) ---
     # the arm: "flexible" or "rigid" (the rigid arm takes the same rotor friction at its joints
     # and the same drive, with the static level only as its Stribeck peak: no stick-slip)
@@ -273,10 +279,11 @@ class ExperimentConfig:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
-        v = self.network_filter_omega_f
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)
-                              or not math.isfinite(v) or v <= 0):
-            raise ValueError(f"network_filter_omega_f: must be None or finite and > 0, got {v!r}")
+        _optional("network_filter_omega_f", self.network_filter_omega_f, zero=False)
+        _optional("link_error", self.link_error, zero=True)
+        if self.link_error is not None and self.plant != "flexible":
+            raise ValueError(f"link_error: needs plant='flexible' (z_1 and z_3 are the flexible "
+                             f"arm's errors), got plant={self.plant!r}")
         for name, needed in ROBUST_PARAMETERS.items():
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
@@ -416,6 +423,7 @@ class ExperimentConfig:
             "period": self.period_s,
             "filter": (self.filter_omega_f, self.filter_zeta),
             "network_filter": self.network_filter_omega_f,
+            "link_error": self.link_error,
             "u_max": self.u_max,
             "encoders": self.encoders,
             "ideal_velocities": self.ideal_velocities,
@@ -493,6 +501,16 @@ def _robust(value: Any) -> str | tuple[str, ...]:
         _choice("robust", n, ROBUST_MODIFICATIONS)
     kept = tuple(m for m in ROBUST_MODIFICATIONS if m in names and m != "sigma")
     return kept if len(kept) > 1 else kept[0] if kept else "sigma"
+
+
+def _optional(name: str, value: object, *, zero: bool) -> None:
+    """An optional number: None, or finite and > 0 (>= 0 with `zero`)."""
+    if value is None:
+        return
+    if (isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value)
+            or value < 0 or (value == 0 and not zero)):
+        raise ValueError(f"{name}: must be None or finite and {'>=' if zero else '>'} 0, "
+                         f"got {value!r}")
 
 
 def _choice(name: str, value: object, allowed: Iterable[str]) -> None:

@@ -68,7 +68,8 @@ Candidates = dict[str, tuple[tuple[str, ...], dict[str, Any]]]
 #: The `robust` variant the first rounds of `tune_preset` (the rate, then the filter) were
 #: measured on: output smoothing with kappa = 2e-3 at the default 12.5 Hz filter. Their
 #: candidates keep it, so that each round reruns as it ran.
-FIRST_ROUNDS: dict[str, Any] = {"kappa": 2e-3, "filter_hz": None, "network_filter_hz": None}
+FIRST_ROUNDS: dict[str, Any] = {"kappa": 2e-3, "filter_hz": None, "network_filter_hz": None,
+                                "link_error": None}
 #: The candidates `tune_preset` measures side by side, each on top of the `robust` variant
 #: (`FIRST_ROUNDS`' smoothing and the projection bound of `paper.robust_changes`).
 #: `gamma` is the delta rule's (an integrated rule takes gamma / h). `error_normalized`'s rate
@@ -129,12 +130,12 @@ FILTER_CANDIDATES: Candidates = {
 KAPPA_CANDIDATES: Candidates = {
     f"error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa {k:g}": (
         ("error_normalized",), {"filter_hz": 25.0, "epsilon": 0.1, "kappa": k, "gamma": 0.2,
-                                "network_filter_hz": None})
+                                "network_filter_hz": None, "link_error": None})
     for k in (2e-3, 5e-3, 1e-2, 2e-2)
 }
 #: The rounds after `KAPPA_CANDIDATES`: its choice, kappa = 1e-2, at the 25 Hz cutoff.
 LATER_ROUNDS: dict[str, Any] = {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1,
-                                "network_filter_hz": None}
+                                "network_filter_hz": None, "link_error": None}
 #: The rate's three norms of `RATE_CANDIDATES` at gamma = 0.2, rechecked at the cutoff and
 #: kappa that `KAPPA_CANDIDATES` chose, on the same plants, 500 trials, the strict test (CLI:
 #: `neuroadaptive longrun --tune-preset --candidates preset-rates --test strict --preset-trials
@@ -211,6 +212,19 @@ NETWORK_FILTER_CANDIDATES: Candidates = {
         ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "network_filter_hz": hz})
     for hz in (None, 18.75, 12.5)
 }
+#: The error the torque outputs learn from under today's preset (`paper.robust_changes`'
+#: `link_error`): eq. (36)'s z_3 alone (the preset) against z_3 + c z_1 for c on a decade
+#: grid, 0.1, 0.3 and 1 (z_3 is in rad/s, z_1 in rad: c in 1/s). mu_1k, which would take the
+#: link-side terms that enter through z_1, does not learn in the preset, and with z_3 alone
+#: the network settles where phi_k z_3 averages to zero, not where the link error is
+#: smallest (docs/paper.md#r4-the-long-run). The same plants, 500 trials, the strict test
+#: (CLI: `--candidates link-error --test strict --preset-trials 500`).
+LINK_ERROR_CANDIDATES: Candidates = {
+    f"error_normalized eps 0.1, gamma 20 /s, filter 25 Hz, kappa 0.01, link error "
+    f"{'none' if c is None else f'{c:g} z_1'}": (
+        ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "link_error": c})
+    for c in (None, 0.1, 0.3, 1.0)
+}
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
@@ -229,6 +243,7 @@ CANDIDATE_SETS: dict[str, tuple[Candidates, int, dict[str, tuple[str, float, flo
     "preset-bound": (PRESET_BOUND_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "preset-filters": (PRESET_FILTER_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "network-filters": (NETWORK_FILTER_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "link-error": (LINK_ERROR_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
 }
 #: The fields of a `tune_preset` candidate that change the loop without the network too: a
 #: candidate whose config differs from the experiment's in one is judged against the baseline

@@ -149,10 +149,13 @@ VARIANTS = ("as_stated", "learning", "robust")
 #: `tune_preset`'s strict test on drawn plants (`--candidates filters`, `kappa`, `preset-step`).
 #: `network_filter_hz` (the network's own velocity filter) is off: the strict test chose 18.75
 #: Hz (`--candidates network-filters`) and the Monte Carlo did not confirm it
-#: (docs/paper.md#r3-the-recommended-configuration-and-how-it-was-chosen).
+#: (docs/paper.md#r3-the-recommended-configuration-and-how-it-was-chosen). `link_error` (u_k
+#: learning from z_3 + c z_1) is off: the strict test kept z_3 alone (`--candidates
+#: link-error`).
 ROBUST: dict[str, Any] = {"kappa": 1e-2, "nu": 0.0, "bound_factor": 2.0,
                           "modifications": ("error_normalized",), "gamma_per_s": 20.0,
-                          "epsilon": 0.1, "filter_hz": 25.0, "network_filter_hz": None}
+                          "epsilon": 0.1, "filter_hz": 25.0, "network_filter_hz": None,
+                          "link_error": None}
 
 
 def weight_bound(cfg: ExperimentConfig, bound_factor: float = ROBUST["bound_factor"]) -> float:
@@ -177,7 +180,7 @@ def learning_changes(cfg: ExperimentConfig) -> tuple[Change, ...]:
     nu = 0.1 * cfg.norm**2
     changes = [
         Change("nu", nu, f"nu = 2 makes a settled weight w* = c zeta / nu, so the network adds "
-               f"only ||phi||^2 / nu = {cfg.norm**2 / cfg.nu:g} times zeta "
+               f"only ||phi||^2 / nu = {cfg.norm**2 / 2.0:g} times zeta "
                f"(docs/paper.md#d3-weight-update-scaling); nu = ||phi||^2 / 10 = {nu:g} lets "
                f"it learn a feedforward term while still leaking."),
     ]
@@ -207,6 +210,7 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
                    epsilon: float = ROBUST["epsilon"],
                    filter_hz: float | None = ROBUST["filter_hz"],
                    network_filter_hz: float | None = ROBUST["network_filter_hz"],
+                   link_error: float | None = ROBUST["link_error"],
                    ) -> tuple[Change, ...]:
     """The `robust` variant's changes for `cfg`: the `learning` changes (its leakage replaced
     by `nu`, its rate by `gamma_per_s`), then output smoothing with gain `kappa / h^2`, the
@@ -228,7 +232,12 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
     `network_filter_hz` (None: the network reads the fast loop's filter) gives the network a
     velocity filter of its own with that cutoff (`network_filter_omega_f`): its inputs and its
     error are sampled at 50-100 Hz, and the loop's 25 Hz filter passes them the encoders'
-    quantisation noise, which the network learns (docs/paper.md#r4-the-long-run)."""
+    quantisation noise, which the network learns (docs/paper.md#r4-the-long-run).
+    `link_error` (None: eq. 36's z_3 alone) makes the torque outputs u_k learn from z_3 + c z_1,
+    c = `link_error` (`ExperimentConfig.link_error`, flexible arm): mu_1k, which would take the
+    link-side terms that enter through z_1, does not learn here, and with z_3 alone the
+    network settles where phi_k z_3 averages to zero, which need not be the smallest link
+    error (docs/paper.md#r4-the-long-run)."""
     omega_f = _filter_omega(cfg, filter_hz)
     network_omega_f = _filter_omega(cfg, network_filter_hz, "network_filter_hz")
     h = 1.0 / cfg.frequency_hz
@@ -288,6 +297,12 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
             f"its inputs and its error at {cfg.frequency_hz:g} Hz, and the encoders' "
             f"quantisation noise that the loop's filter passes is what it learns as it "
             f"settles (docs/paper.md#r4-the-long-run)."),)),
+        *(() if link_error is None else (Change(
+            "link_error", link_error,
+            f"u_k learns from z_3 + {link_error:g} z_1 in place of eq. (36)'s z_3: the "
+            f"link-side terms enter through z_1 and mu_1k, which would take them, does not "
+            f"learn, so with z_3 alone the network settles where phi_k z_3 averages to zero, "
+            f"not where the link error is smallest (docs/paper.md#r4-the-long-run)."),)),
     )
 
 

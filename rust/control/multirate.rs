@@ -128,11 +128,20 @@ pub struct NetworkConfig {
     /// network samples at `1 / h`, so velocity noise above its Nyquist frequency `1 / (2 h)`
     /// that the fast loop's filter passes aliases into its inputs and its learning signal.
     pub filter: Option<f64>,
+    /// The weight `c` of the link error `z_1` in the error that the torque outputs `u_k`
+    /// learn from, `z_3 + c z_1` in place of eq. (36)'s `z_3` (flexible arm only; the unit of
+    /// `c` is that of `z_3` over rad); `None` (the paper): `z_3` alone. The link-side terms of
+    /// the error dynamics (`R_1`, eq. 53) enter through `z_1`, and `mu_1k`, which
+    /// would take them, does not learn in the robust variants
+    /// (docs/paper.md#d4-bursting-and-which-outputs-learn). With `z_3` alone the network
+    /// settles where `phi_k z_3` averages to zero, which need not be where the link error is
+    /// smallest (docs/paper.md#r4-the-long-run).
+    pub link_error: Option<f64>,
 }
 
 /// The `Debug` rendering is a checkpoint's fingerprint (see
-/// [`MultirateController::fingerprint`]): `filter` appears only when set, so the checkpoints
-/// written before the network had its own filter keep theirs.
+/// [`MultirateController::fingerprint`]): `filter` and `link_error` appear only when set, so
+/// the checkpoints written before the network had them keep theirs.
 impl std::fmt::Debug for NetworkConfig {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let mut d = f.debug_struct("NetworkConfig");
@@ -149,6 +158,9 @@ impl std::fmt::Debug for NetworkConfig {
             .field("robust", &self.robust);
         if let Some(omega) = self.filter {
             d.field("filter", &omega);
+        }
+        if let Some(c) = self.link_error {
+            d.field("link_error", &c);
         }
         d.finish()
     }
@@ -708,6 +720,15 @@ impl Network {
         })?;
         crate::error::require_non_negative("gamma", n.gamma)?;
         crate::error::require_non_negative("nu", n.nu)?;
+        if let Some(c) = n.link_error {
+            crate::error::require_non_negative("link_error", c)?;
+            if outputs != 6 {
+                return Err(Error::invalid(
+                    "link_error",
+                    "needs the flexible arm (z_1 and z_3 are its errors); the rigid arm has one",
+                ));
+            }
+        }
         let learner = Learner::with_robust(n.rule, n.robust, &cmac)?;
         let active = cmac.active_cells();
         Ok(Network {
@@ -752,7 +773,16 @@ impl Network {
         let Some((u_raw, zeta)) = law.backstepping(m, d, held) else {
             return Ok(0);
         };
-        let zeta = &zeta.as_slice()[..self.output.len()];
+        let mut error = [0.0; 6];
+        let error = &mut error[..self.output.len()];
+        error.copy_from_slice(&zeta.as_slice()[..error.len()]);
+        if let Some(c) = self.cfg.link_error {
+            // u_k learns from z_3 + c z_1 (outputs [mu_1k(2), mu_2k(2), u_k(2)]).
+            for j in 0..2 {
+                error[4 + j] += c * error[j];
+            }
+        }
+        let zeta = &*error;
         let saturation = if self.cfg.robust.has(Modification::AntiWindup) {
             // The sign of each output's torque's saturation at this sample, from the torque
             // before saturation under the new mu_k: output j drives joint j % 2 (the outputs
@@ -838,12 +868,20 @@ mod tests {
                 learn: vec![true; 6],
                 robust: Robust::SIGMA,
                 filter: None,
+                link_error: None,
             }),
             trajectory: Sinusoid::paper(),
             filter: (25.0 * PI, 0.707),
             u_max: 1.0,
             faults: FaultPolicy::default(),
         }
+    }
+
+    /// A controller with a network, its configuration changed by `edit`.
+    fn controller(edit: impl FnOnce(&mut NetworkConfig)) -> Result<MultirateController> {
+        let mut cfg = config(true);
+        edit(cfg.network.as_mut().unwrap());
+        MultirateController::new(cfg)
     }
 
     #[test]
@@ -1029,9 +1067,7 @@ mod tests {
     fn the_network_can_read_a_velocity_filter_of_its_own() {
         // The loop's cutoff for the network's own filter: the same estimates, the same bits.
         let steps = |filter: Option<f64>| {
-            let mut cfg = config(true);
-            cfg.network.as_mut().unwrap().filter = filter;
-            let mut c = MultirateController::new(cfg).unwrap();
+            let mut c = controller(|n| n.filter = filter).unwrap();
             let mut x = [0.0; 14];
             let v: Vec<_> = (0..400)
                 .map(|i| {
@@ -1055,10 +1091,8 @@ mod tests {
             low.iter().zip(&plain).any(|(a, b)| a.2 != b.2),
             "the held terms differ"
         );
-        let mut cfg = config(true);
-        cfg.network.as_mut().unwrap().filter = Some(-1.0);
         assert!(
-            MultirateController::new(cfg).is_err(),
+            controller(|n| n.filter = Some(-1.0)).is_err(),
             "an invalid cutoff is refused"
         );
         // The fingerprint of a network without its own filter is the one it always had.
@@ -1067,6 +1101,58 @@ mod tests {
         let mut with = net.clone();
         with.filter = Some(12.5 * PI);
         assert!(format!("{with:?}").contains("filter"));
+    }
+
+    #[test]
+    fn the_torque_outputs_can_learn_from_the_link_error_too() {
+        // One network sample (step 0) from the same measurement: the change of the weights.
+        let first = |c: Option<f64>| {
+            let mut ctl = controller(|n| n.link_error = c).unwrap();
+            let m = Measurement {
+                theta: Vector2::new(0.01, -0.02),
+                phi: Vector2::new(0.005, 0.01),
+                velocities: Some((Vector2::new(0.1, 0.0), Vector2::new(0.0, 0.2))),
+            };
+            ctl.step(0.0, &m).unwrap();
+            assert!(ctl.last().network_sample);
+            ctl.cmac().unwrap().weights().to_vec()
+        };
+        let plain = first(None);
+        assert_eq!(first(Some(0.0)), plain, "c = 0 is z_3 alone, to the bit");
+        let (one, two) = (first(Some(1.0)), first(Some(2.0)));
+        let mut moved = 0;
+        for (i, ((p, a), b)) in plain.iter().zip(&one).zip(&two).enumerate() {
+            if i % 6 < 4 {
+                assert_eq!(
+                    (a, b),
+                    (p, p),
+                    "mu_1k and mu_2k learn from z_1 and z_2 as before"
+                );
+            } else {
+                // The delta rule (36) from zero weights is linear in the error: the step of
+                // u_k's weights grows by gamma phi c z_1, twice as much at c = 2.
+                let tol = 1e-15 * (1.0 + p.abs());
+                assert!(((b - p) - 2.0 * (a - p)).abs() <= tol, "cell value {i}");
+                moved += usize::from(a != p);
+            }
+        }
+        assert!(moved > 0, "the link error moved u_k's weights");
+        for bad in [-1.0, f64::NAN] {
+            let e = controller(|n| n.link_error = Some(bad)).unwrap_err();
+            assert!(e.to_string().contains("link_error"), "{e}");
+        }
+        let mut rigid = config(true);
+        rigid.arm = Arm::Rigid;
+        rigid.network.as_mut().unwrap().learn = vec![true; 2];
+        rigid.network.as_mut().unwrap().link_error = Some(1.0);
+        let e = MultirateController::new(rigid).unwrap_err();
+        assert!(e.to_string().contains("flexible"), "{e}");
+        // The fingerprint of a network without it is the one it always had.
+        let net = config(true).network.unwrap();
+        assert!(!format!("{net:?}").contains("link_error"));
+        let mut with = net.clone();
+        with.link_error = Some(0.3);
+        assert!(format!("{with:?}").contains("link_error: 0.3"));
     }
 
     #[test]
@@ -1088,6 +1174,7 @@ mod tests {
         pid.law = FastLaw::Pid(PidGains::pretuned());
         let mut own = config(true);
         own.network.as_mut().unwrap().filter = Some(12.5 * PI);
+        own.network.as_mut().unwrap().link_error = Some(0.3);
         for cfg in [config(true), config(false), differing, rigid, pid, own] {
             let mut c = MultirateController::new(cfg.clone()).unwrap();
             for i in 0..90 {

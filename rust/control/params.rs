@@ -133,6 +133,11 @@ pub fn controller<P: Params>(d: &P) -> Result<ControllerConfig, P::Error> {
                 true => Some(d.float("network_filter")?),
                 false => None,
             },
+            // The weight of z_1 in u_k's learning error; absent or None: z_3 alone.
+            link_error: match d.has("link_error")? {
+                true => Some(d.float("link_error")?),
+                false => None,
+            },
         }),
         false => None,
     };

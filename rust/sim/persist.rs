@@ -233,6 +233,7 @@ mod tests {
                     learn: vec![true; 6],
                     robust,
                     filter: None,
+                    link_error: None,
                 }),
                 trajectory: Sinusoid::paper(),
                 filter: (25.0 * PI, 0.707),

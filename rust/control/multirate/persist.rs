@@ -16,8 +16,9 @@
 //! then `"PID "` (the PID's integral, 2 f64, has previous (u8), previous error, 2 f64) for the
 //! PID law, and for a controller with a network `"CMAC"` (the network as in a CMAC file),
 //! `"LRNR"` (the learner's history, [`crate::learn::persist`]) and, when the network has its
-//! own velocity filter, `"NFLT"` (its omega_f, f64, then its 4 filters' states, 4 x 2 f64;
-//! absent from earlier files, which read as written).
+//! own velocity filter, `"NFLT"` (its omega_f, f64, then its 4 filters' states, 4 x 2 f64),
+//! and when its torque outputs learn from the link error too, `"LERR"` (the weight c, f64);
+//! both are absent from earlier files, which read as written.
 //!
 //! A controller checkpoint also holds `"SPEC"`, the configuration itself, so that
 //! [`MultirateController::decode`] rebuilds the controller from the file alone (outside
@@ -169,7 +170,8 @@ fn read_spec(r: &mut Reader<'_>) -> Result<ControllerConfig> {
                 };
                 Robust::from_names(names, deadzone, w_max, smoothing, epsilon)?
             },
-            filter: None, // "NFLT" sets it
+            filter: None,     // "NFLT" sets it
+            link_error: None, // "LERR" sets it
         }),
         false => None,
     };
@@ -255,6 +257,11 @@ impl MultirateController {
                     w.f64(s1).f64(s2);
                 }
                 s.push(*b"NFLT", w.finish());
+            }
+            if let Some(c) = n.cfg.link_error {
+                let mut w = Writer::new();
+                w.f64(c);
+                s.push(*b"LERR", w.finish());
             }
         }
     }
@@ -381,6 +388,16 @@ impl MultirateController {
             match cfg.network.as_mut() {
                 Some(n) => n.filter = Some(omega),
                 None => return Err(r.error("a network filter without a network")),
+            }
+        }
+        // So is the weight of the link error in u_k's learning error, in "LERR".
+        if let Some(b) = s.get(b"LERR") {
+            let mut r = Reader::new(*b"LERR", b);
+            let c = r.f64()?;
+            r.end()?;
+            match cfg.network.as_mut() {
+                Some(n) => n.link_error = Some(c),
+                None => return Err(r.error("a link error without a network")),
             }
         }
         let mut c = MultirateController::new(cfg).map_err(|e| r.error(e))?;
