@@ -5,7 +5,7 @@ reproducing Richert, Masaud and Macnab, "Discrete-time weight updates in neural-
 control", with a thin Python layer for experiments.
 """
 
-from neuroadaptive import bench, calibration, paper, stability
+from neuroadaptive import bench, calibration, fastloop, paper, stability
 from neuroadaptive._core import (
     UPDATE_RULES,
     Cmac,
@@ -45,6 +45,7 @@ __all__ = [
     "__version__",
     "bench",
     "calibration",
+    "fastloop",
     "paper",
     "run",
     "run_many",
