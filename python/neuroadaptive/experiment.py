@@ -188,9 +188,6 @@ class ExperimentConfig:
     # the weight c of the link error z_1 in the error the torque outputs u_k learn from,
     # z_3 + c z_1 in place of eq. (36)'s z_3 (flexible arm); None (the paper): z_3 alone
     link_error: float | None = None
-    # the weight c of the link error z_1 in the error the torque outputs u_k learn from,
-    # z_3 + c z_1 in place of eq. (36)'s z_3 (flexible arm); None (the paper): z_3 alone
-    link_error: float | None = None
     # --- the plant (Table 1, section 4.1) ---
     # the arm: "flexible" or "rigid" (the rigid arm takes the same rotor friction at its joints
     # and the same drive, with the static level only as its Stribeck peak: no stick-slip)

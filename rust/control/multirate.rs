@@ -725,7 +725,7 @@ impl Network {
             if outputs != 6 {
                 return Err(Error::invalid(
                     "link_error",
-                    "needs the flexible arm (z_1 and z_3 are its errors); the rigid arm has one",
+                    "needs the flexible arm (z_1 and z_3 are its errors; the rigid arm has one error)",
                 ));
             }
         }
