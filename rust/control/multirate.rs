@@ -770,19 +770,16 @@ impl Network {
                 ..NetworkTerms::zero()
             },
         };
-        let Some((u_raw, zeta)) = law.backstepping(m, d, held) else {
+        let Some((u_raw, mut zeta)) = law.backstepping(m, d, held) else {
             return Ok(0);
         };
-        let mut error = [0.0; 6];
-        let error = &mut error[..self.output.len()];
-        error.copy_from_slice(&zeta.as_slice()[..error.len()]);
         if let Some(c) = self.cfg.link_error {
             // u_k learns from z_3 + c z_1 (outputs [mu_1k(2), mu_2k(2), u_k(2)]).
             for j in 0..2 {
-                error[4 + j] += c * error[j];
+                zeta[4 + j] += c * zeta[j];
             }
         }
-        let zeta = &*error;
+        let zeta = &zeta.as_slice()[..self.output.len()];
         let saturation = if self.cfg.robust.has(Modification::AntiWindup) {
             // The sign of each output's torque's saturation at this sample, from the torque
             // before saturation under the new mu_k: output j drives joint j % 2 (the outputs

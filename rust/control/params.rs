@@ -36,6 +36,14 @@ pub trait Params {
     /// Whether `key` is present with a value (not None / null).
     fn has(&self, key: &'static str) -> Result<bool, Self::Error>;
 
+    /// `key`'s number, or `None` when it is absent or None / null.
+    fn optional_float(&self, key: &'static str) -> Result<Option<f64>, Self::Error> {
+        Ok(match self.has(key)? {
+            true => Some(self.float(key)?),
+            false => None,
+        })
+    }
+
     /// A whole number `>= 0` that fits a `usize`.
     fn count(&self, key: &'static str) -> Result<usize, Self::Error> {
         let v = self.integer(key)?;
@@ -123,21 +131,12 @@ pub fn controller<P: Params>(d: &P) -> Result<ControllerConfig, P::Error> {
                 d.float("deadzone")?,
                 d.float("w_max")?,
                 d.float("smoothing")?,
-                match d.has("epsilon")? {
-                    true => d.float("epsilon")?,
-                    false => 0.0,
-                },
+                d.optional_float("epsilon")?.unwrap_or(0.0),
             )?,
             // The network's own velocity filter's omega_f; absent or None: the loop's.
-            filter: match d.has("network_filter")? {
-                true => Some(d.float("network_filter")?),
-                false => None,
-            },
+            filter: d.optional_float("network_filter")?,
             // The weight of z_1 in u_k's learning error; absent or None: z_3 alone.
-            link_error: match d.has("link_error")? {
-                true => Some(d.float("link_error")?),
-                false => None,
-            },
+            link_error: d.optional_float("link_error")?,
         }),
         false => None,
     };
