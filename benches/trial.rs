@@ -45,6 +45,7 @@ fn paper_trial(network: bool) -> SimConfig {
                 robust: Robust::SIGMA,
                 filter: None,
                 link_error: None,
+                mean_error: false,
             }),
             trajectory: Sinusoid::paper(),
             filter: (25.0 * PI, 0.707),

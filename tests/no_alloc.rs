@@ -65,6 +65,8 @@ fn network(rule: UpdateRule) -> NetworkConfig {
         filter: Some(37.5 * PI),
         // The link error in u_k's learning error, so its path is counted too.
         link_error: Some(0.3),
+        // The period's mean error, so its path (and the own filter's second zeta) is counted.
+        mean_error: true,
     }
 }
 

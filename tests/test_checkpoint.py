@@ -85,7 +85,10 @@ def test_controller_resume_is_bit_identical(tmp_path: Path, update: str, robust:
 
 
 @pytest.mark.parametrize("option", [{"network_filter_omega_f": 2 * np.pi * 12.5},
-                                    {"link_error": 0.3}], ids=["own filter", "link error"])
+                                    {"link_error": 0.3}, {"mean_error": True},
+                                    {"mean_error": True,
+                                     "network_filter_omega_f": 2 * np.pi * 12.5}],
+                         ids=["own filter", "link error", "mean error", "mean error, own filter"])
 def test_a_controller_with_a_network_option_resumes_bit_identically(
         tmp_path: Path, option: dict[str, float]) -> None:
     cfg = small(**option)

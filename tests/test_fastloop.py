@@ -72,5 +72,14 @@ def test_the_link_error_and_the_networks_filter_change_what_is_learned_only():
     assert np.allclose(own["learning"], ref["learning"], rtol=1e-9, atol=1e-12)
     # Its filter is not fed back: the loop's eigenvalues stay, its own poles are far left.
     assert own["eigenvalues"].real.max() == pytest.approx(ref["eigenvalues"].real.max())
+    # The period's mean (50 Hz, h = 20 ms): h / 2 of delay, -9.5 deg at the 2.65 Hz mode,
+    # a gain of sinc(f h), and nothing of the network's own rate.
+    mean = fastloop.learning_response(base.replace(mean_error=True), [0.05, 2.65, 50.0])
+    point = fastloop.learning_response(base, [0.05, 2.65, 50.0])
+    ratio = mean["learning"][1] / point["learning"][1]
+    assert np.allclose(np.degrees(np.angle(ratio)), -180 * 2.65 * 0.02)
+    assert np.allclose(abs(ratio), np.sinc(2.65 * 0.02))
+    assert np.allclose(mean["learning"][2], 0, atol=1e-15)
+    assert np.array_equal(mean["zeta"], point["zeta"])
     with pytest.raises(ValueError, match="flexible"):
         fastloop.fast_loop(paper.experiment(4).replace(controller="pid"))

@@ -482,3 +482,15 @@ def test_cli_parses_values() -> None:
     assert cli._parse_param("encoders=true,False") == ("encoders", [True, False])
     assert cli._parse_param("learn=[1,1,1,1,0,0],[0,0,0,0,1,1]") == (
         "learn", [(1, 1, 1, 1, 0, 0), (0, 0, 0, 0, 1, 1)])
+
+
+def test_an_option_left_off_keeps_the_sweep_id_it_had_before_it_existed(base, monkeypatch) -> None:
+    sweep_module = sys.modules["neuroadaptive.sweep"]
+    now = sweep_module._sweep_id(base, ("frequency_hz",), TRIALS, {})
+    on = sweep_module._sweep_id(base.replace(mean_error=True), ("frequency_hz",), TRIALS, {})
+    full = na.ExperimentConfig.to_dict
+    # A configuration from before the option existed: its dict has no such key.
+    monkeypatch.setattr(na.ExperimentConfig, "to_dict", lambda self: {
+        k: v for k, v in full(self).items() if k not in sweep_module._OPTIONS_OFF})
+    assert sweep_module._sweep_id(base, ("frequency_hz",), TRIALS, {}) == now
+    assert on != now  # the option on is another sweep

@@ -188,6 +188,10 @@ class ExperimentConfig:
     # the weight c of the link error z_1 in the error the torque outputs u_k learn from,
     # z_3 + c z_1 in place of eq. (36)'s z_3 (flexible arm); None (the paper): z_3 alone
     link_error: float | None = None
+    # True: the update learns from the mean of the fast loop's errors zeta over the network
+    # period ending at the sample (an anti-aliasing filter in front of the network's sampler);
+    # False (the paper, eq. 36): zeta_k at the sample
+    mean_error: bool = False
     # --- the plant (Table 1, section 4.1) ---
     # the arm: "flexible" or "rigid" (the rigid arm takes the same rotor friction at its joints
     # and the same drive, with the static level only as its Stribeck peak: no stick-slip)
@@ -278,6 +282,8 @@ class ExperimentConfig:
                 raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
         _optional("network_filter_omega_f", self.network_filter_omega_f, zero=False)
         _optional("link_error", self.link_error, zero=True)
+        if not isinstance(self.mean_error, bool):
+            raise ValueError(f"mean_error: must be a bool, got {self.mean_error!r}")
         if self.link_error is not None and self.plant != "flexible":
             raise ValueError(f"link_error: needs plant='flexible' (z_1 and z_3 are the flexible "
                              f"arm's errors), got plant={self.plant!r}")
@@ -421,6 +427,7 @@ class ExperimentConfig:
             "filter": (self.filter_omega_f, self.filter_zeta),
             "network_filter": self.network_filter_omega_f,
             "link_error": self.link_error,
+            "mean_error": self.mean_error,
             "u_max": self.u_max,
             "encoders": self.encoders,
             "ideal_velocities": self.ideal_velocities,

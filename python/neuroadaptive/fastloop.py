@@ -12,8 +12,10 @@ The model: eqs. (51)-(52) linearised at theta = phi = 0 by the core
 (`FlexibleJointArm.linearize`), section 4.1's velocity filter in continuous form on the four
 angles (exact velocities with `ideal_velocities`), the feedback of eqs. (56)-(58) with the
 desired trajectory at rest, and the network's own filter for the errors the network samples
-when it has one (`network_filter_omega_f`). No hold, no encoders, no saturation; case 1
-(identical stiffness) only.
+when it has one (`network_filter_omega_f`); with `mean_error`, the mean over the network
+period that ends at each sample, whose response is (1 - e^(-s h)) / (s h): a delay of h / 2
+and a zero at every multiple of the network's rate. No hold, no encoders, no saturation;
+case 1 (identical stiffness) only.
 """
 
 from __future__ import annotations
@@ -95,14 +97,18 @@ def fast_loop(cfg: ExperimentConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def learning_response(cfg: ExperimentConfig, freqs_hz: Sequence[float]) -> dict[str, np.ndarray]:
     """The frequency response of `fast_loop(cfg)` from u_kj: `"zeta"` (len(freqs), 6, 2), each
     error of eq. (59) per unit of u_kj, and `"learning"` the same for the errors the outputs
-    learn from; complex, so `np.angle` gives the phase the update sees, within +-90 deg where it
-    descends. `"eigenvalues"` are A's, the loop's stability at rest."""
+    learn from (through the period's mean with `mean_error`); complex, so `np.angle` gives the
+    phase the update sees, within +-90 deg where it descends. `"eigenvalues"` are A's, the
+    loop's stability at rest."""
     a, b, c, learn = fast_loop(cfg)
     n = a.shape[0]
+    h = 1.0 / cfg.frequency_hz
     out = {"zeta": [], "learning": []}
     for f in freqs_hz:
-        x = np.linalg.solve(2j * np.pi * float(f) * np.eye(n) - a, b)
+        s = 2j * np.pi * float(f)
+        x = np.linalg.solve(s * np.eye(n) - a, b)
+        mean = (1.0 - np.exp(-s * h)) / (s * h) if cfg.mean_error and f != 0 else 1.0
         out["zeta"].append(c @ x)
-        out["learning"].append(learn @ x)
+        out["learning"].append(mean * (learn @ x))
     return {"zeta": np.array(out["zeta"]), "learning": np.array(out["learning"]),
             "eigenvalues": np.linalg.eigvals(a)}

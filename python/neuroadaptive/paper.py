@@ -151,11 +151,13 @@ VARIANTS = ("as_stated", "learning", "robust")
 #: Hz (`--candidates network-filters`) and the Monte Carlo did not confirm it
 #: (docs/paper.md#r3-the-recommended-configuration-and-how-it-was-chosen). `link_error` (u_k
 #: learning from z_3 + c z_1) is off: the strict test kept z_3 alone (`--candidates
-#: link-error`).
+#: link-error`). `mean_error` (the update learning from the period's mean of zeta) is off: the
+#: strict test chose it with `network_filter_hz=18.75` (`--candidates mean-error`) and the
+#: Monte Carlo passed 18 of 20 with it.
 ROBUST: dict[str, Any] = {"kappa": 1e-2, "nu": 0.0, "bound_factor": 2.0,
                           "modifications": ("error_normalized",), "gamma_per_s": 20.0,
                           "epsilon": 0.1, "filter_hz": 25.0, "network_filter_hz": None,
-                          "link_error": None}
+                          "link_error": None, "mean_error": False}
 
 
 def weight_bound(cfg: ExperimentConfig, bound_factor: float = ROBUST["bound_factor"]) -> float:
@@ -211,6 +213,7 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
                    filter_hz: float | None = ROBUST["filter_hz"],
                    network_filter_hz: float | None = ROBUST["network_filter_hz"],
                    link_error: float | None = ROBUST["link_error"],
+                   mean_error: bool = ROBUST["mean_error"],
                    ) -> tuple[Change, ...]:
     """The `robust` variant's changes for `cfg`: the `learning` changes (its leakage replaced
     by `nu`, its rate by `gamma_per_s`), then output smoothing with gain `kappa / h^2`, the
@@ -237,7 +240,11 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
     c = `link_error` (`ExperimentConfig.link_error`, flexible arm): mu_1k, which would take the
     link-side terms that enter through z_1, does not learn here, and with z_3 alone the
     network settles where phi_k z_3 averages to zero, which need not be the smallest link
-    error (docs/paper.md#r4-the-long-run)."""
+    error (docs/paper.md#r4-the-long-run). `mean_error` (False: eq. 36's zeta_k at the
+    sample) makes the update learn from the mean of the fast loop's zeta over the period
+    that ends at the sample (`ExperimentConfig.mean_error`): an integrate-and-dump filter in
+    front of the network's sampler, which keeps the encoders' noise above its Nyquist
+    frequency out of what it learns."""
     omega_f = _filter_omega(cfg, filter_hz)
     network_omega_f = _filter_omega(cfg, network_filter_hz, "network_filter_hz")
     h = 1.0 / cfg.frequency_hz
@@ -303,6 +310,14 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
             f"link-side terms enter through z_1 and mu_1k, which would take them, does not "
             f"learn, so with z_3 alone the network settles where phi_k z_3 averages to zero, "
             f"not where the link error is smallest (docs/paper.md#r4-the-long-run)."),)),
+        *(() if not mean_error else (Change(
+            "mean_error", True,
+            f"the update learns from the mean of the fast loop's zeta over each "
+            f"{1000 * h:g} ms period in place of zeta_k at the sample (eq. 36): the mean is "
+            f"an anti-aliasing filter in front of the {cfg.frequency_hz:g} Hz sampler (zero "
+            f"at every multiple of {cfg.frequency_hz:g} Hz, {500 * h:g} ms of delay), and "
+            f"the encoders' noise aliased into zeta_k is what the network learns as it "
+            f"settles (docs/paper.md#r4-the-long-run)."),)),
     )
 
 

@@ -559,13 +559,19 @@ def _known_metrics(fut: Future[Any], job: _Job, trials: int, curves: bool) -> di
     return result_metrics(_stand_in(result, job, trials), curves)
 
 
+#: Options that are off at a value other than None, with that value (`_sweep_id`).
+_OPTIONS_OFF: dict[str, Any] = {"mean_error": False}
+
+
 def _sweep_id(base: ExperimentConfig, swept: Sequence[str], trials: int,
               dists: Mapping[str, Any]) -> str:
     """A fingerprint of everything that makes a row besides its key. A field at None (an
-    option left off, such as the network's own filter) is left out, so the sweeps written
-    before the field existed resume as before."""
+    option left off, such as the network's own filter) or an option at its default
+    (`_OPTIONS_OFF`) is left out, so the sweeps written before the field existed resume as
+    before."""
     cfg = {k: v for k, v in base.to_dict().items()
-           if k not in swept and k not in dists and k not in ("name", "notes") and v is not None}
+           if k not in swept and k not in dists and k not in ("name", "notes") and v is not None
+           and not (k in _OPTIONS_OFF and v == _OPTIONS_OFF[k])}
     text = json.dumps({"base": cfg, "trials": trials,
                        "distributions": {k: list(v) for k, v in sorted(dists.items())}},
                       sort_keys=True)

@@ -137,10 +137,22 @@ pub struct NetworkConfig {
     /// settles where `phi_k z_3` averages to zero, which need not be where the link error is
     /// smallest (docs/paper.md#r4-the-long-run).
     pub link_error: Option<f64>,
+    /// Whether the update learns from the mean of the errors `zeta` over the network period
+    /// that ends at the sample, in place of `zeta_k` at the sample (eq. 36; `false`, the
+    /// paper). The fast loop computes `zeta` at every fast step (from the network's own
+    /// filter when it has one), under the `mu_{k-1}` held over the period; the mean of those
+    /// `period_steps` values is an integrate-and-dump anti-aliasing filter in front of the
+    /// network's sampler: it removes the encoders' noise that the velocity filter passes
+    /// above the network's Nyquist frequency `1 / (2 h)` (a zero of its response at every
+    /// multiple of `1 / h`) at the cost of `h / 2` of delay. It is eq. (12)'s integral of
+    /// `phi z` over the period for the cells at the sample. The first sample after a reset
+    /// has no period behind it and learns from `zeta_k`.
+    pub mean_error: bool,
 }
 
 /// The `Debug` rendering is a checkpoint's fingerprint (see
-/// [`MultirateController::fingerprint`]): `filter` and `link_error` appear only when set, so
+/// [`MultirateController::fingerprint`]): `filter`, `link_error` and `mean_error` appear only
+/// when set, so
 /// the checkpoints written before the network had them keep theirs.
 impl std::fmt::Debug for NetworkConfig {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -161,6 +173,9 @@ impl std::fmt::Debug for NetworkConfig {
         }
         if let Some(c) = self.link_error {
             d.field("link_error", &c);
+        }
+        if self.mean_error {
+            d.field("mean_error", &true);
         }
         d.finish()
     }
@@ -275,6 +290,10 @@ struct Network {
     h: f64,
     /// Its own velocity filters ([`NetworkConfig::filter`]), or `None`: the fast loop's.
     filters: Option<[VelocityFilter; 4]>,
+    /// The sum of the fast steps' `zeta` since the last sample, and how many
+    /// ([`NetworkConfig::mean_error`]).
+    zeta_sum: Vector6<f64>,
+    zeta_steps: u64,
 }
 
 /// The fast law resolved once at construction.
@@ -473,6 +492,8 @@ impl MultirateController {
         }
         if let Some(n) = self.network.as_mut() {
             n.learner.reset();
+            n.zeta_sum = Vector6::zeros();
+            n.zeta_steps = 0;
         }
     }
 
@@ -625,9 +646,21 @@ impl MultirateController {
         self.steps += 1;
         let u_raw = match &mut self.feedback {
             Feedback::Pid(pid) => pid.step(&meas.theta, &meas.theta_dot, &desired),
-            law => law
-                .backstepping(&meas, &desired, &self.held)
-                .map_or(Vector2::zeros(), |b| b.0),
+            law => {
+                let fb = law.backstepping(&meas, &desired, &self.held);
+                if let Some(net) = self.network.as_mut().filter(|n| n.cfg.mean_error) {
+                    // The errors the network sees over its period, from what it samples.
+                    let zeta = match net.filters {
+                        Some(_) => law.backstepping(&sampled, &desired, &self.held),
+                        None => fb,
+                    };
+                    if let Some((_, zeta)) = zeta {
+                        net.zeta_sum += zeta;
+                        net.zeta_steps += 1;
+                    }
+                }
+                fb.map_or(Vector2::zeros(), |b| b.0)
+            }
         };
         let (u, saturated) = self.limit.apply(&u_raw);
         info.u_raw = u_raw;
@@ -744,11 +777,14 @@ impl Network {
                 None => None,
             },
             cmac,
+            zeta_sum: Vector6::zeros(),
+            zeta_steps: 0,
         })
     }
 
     /// Network sample k: index once, hold `mu_k = -phi_k w_k` (eq. 30), then update the
-    /// weights with `zeta_k` computed under the new `mu_k` (eq. 36 or eq. 12 over h); with
+    /// weights with `zeta_k` computed under the new `mu_k` (eq. 36 or eq. 12 over h), or with
+    /// the period's mean ([`NetworkConfig::mean_error`]); with
     /// anti-windup, the torque before saturation at this sample against `limit` says which
     /// outputs' updates would deepen a saturation ([`Modification::AntiWindup`]).
     /// Returns the number of colliding layers.
@@ -773,6 +809,14 @@ impl Network {
         let Some((u_raw, mut zeta)) = law.backstepping(m, d, held) else {
             return Ok(0);
         };
+        if self.cfg.mean_error {
+            // The mean over the period that ends here (the first sample has none: zeta_k).
+            if self.zeta_steps > 0 {
+                zeta = self.zeta_sum / self.zeta_steps as f64;
+            }
+            self.zeta_sum = Vector6::zeros();
+            self.zeta_steps = 0;
+        }
         if let Some(c) = self.cfg.link_error {
             // u_k learns from z_3 + c z_1 (outputs [mu_1k(2), mu_2k(2), u_k(2)]).
             for j in 0..2 {
@@ -866,6 +910,7 @@ mod tests {
                 robust: Robust::SIGMA,
                 filter: None,
                 link_error: None,
+                mean_error: false,
             }),
             trajectory: Sinusoid::paper(),
             filter: (25.0 * PI, 0.707),
@@ -1153,6 +1198,75 @@ mod tests {
     }
 
     #[test]
+    fn the_update_can_learn_from_the_periods_mean_error() {
+        // Measurements with velocities, so the test computes the fast loop's zeta itself.
+        let m = |i: usize| Measurement {
+            velocities: Some((Vector2::new(0.1, -0.05), Vector2::new(0.02, 0.3))),
+            ..meas(i)
+        };
+        let t = |i: usize| i as f64 * 0.0005;
+        let zeta = |c: &MultirateController, i: usize| {
+            let v = m(i).velocities.unwrap();
+            let fm = FlexMeasurement {
+                theta: m(i).theta,
+                theta_dot: v.0,
+                phi: m(i).phi,
+                phi_dot: v.1,
+            };
+            let d = c.cfg.trajectory.sample(t(i));
+            c.feedback.backstepping(&fm, &d, c.held()).unwrap().1
+        };
+        let mut point = controller(|_| {}).unwrap();
+        let mut mean = controller(|n| n.mean_error = true).unwrap();
+        // Step 0 samples with no period behind it: zeta_k, to the bit.
+        point.step(t(0), &m(0)).unwrap();
+        mean.step(t(0), &m(0)).unwrap();
+        let w = |c: &MultirateController| c.cmac().unwrap().weights().to_vec();
+        assert_eq!(w(&mean), w(&point));
+        // Over the period the fast loop's zeta adds up: the sum of steps 0 to 39.
+        let mut sum = zeta(&mean, 0);
+        for i in 1..40 {
+            sum += zeta(&mean, i);
+            mean.step(t(i), &m(i)).unwrap();
+        }
+        let net = mean.network.as_ref().unwrap();
+        assert_eq!((net.zeta_sum, net.zeta_steps), (sum, 40));
+        // The sample at step 40 learns from sum / 40: the delta rule with leakage is linear
+        // in the error, w + gamma (phi zeta - nu w), so a zero sum leaves the leakage alone
+        // and twice the sum twice the error's part.
+        let step = |scale: f64| {
+            let mut c = mean.clone();
+            c.network.as_mut().unwrap().zeta_sum = sum * scale;
+            c.step(t(40), &m(40)).unwrap();
+            let n = c.network.as_ref().unwrap();
+            // Emptied at the sample, then the first of the next period (under the new mu_k).
+            assert_eq!((n.zeta_sum, n.zeta_steps), (zeta(&c, 40), 1));
+            w(&c)
+        };
+        let (none, once, twice) = (step(0.0), step(1.0), step(2.0));
+        let mut moved = 0;
+        for (i, ((a, b), c)) in none.iter().zip(&once).zip(&twice).enumerate() {
+            let tol = 1e-15 * (1.0 + a.abs() + c.abs());
+            assert!(((c - a) - 2.0 * (b - a)).abs() <= tol, "cell value {i}");
+            moved += usize::from(a != b);
+        }
+        assert!(moved > 0, "the mean moved the weights");
+        for i in 1..=40 {
+            point.step(t(i), &m(i)).unwrap();
+        }
+        assert_ne!(w(&point), once, "zeta_k at step 40 is another error");
+        mean.reset();
+        let net = mean.network.as_ref().unwrap();
+        assert_eq!((net.zeta_sum, net.zeta_steps), (Vector6::zeros(), 0));
+        // The fingerprint of a network without it is the one it always had.
+        let net = config(true).network.unwrap();
+        assert!(!format!("{net:?}").contains("mean_error"));
+        let mut with = net.clone();
+        with.mean_error = true;
+        assert!(format!("{with:?}").contains("mean_error: true"));
+    }
+
+    #[test]
     fn a_checkpoint_rebuilds_its_controller_alone() {
         let mut differing = config(true);
         differing.arm = Arm::Flexible(Stiffness::differing(Vector2::new(3.0, 5.0)).unwrap());
@@ -1172,7 +1286,22 @@ mod tests {
         let mut own = config(true);
         own.network.as_mut().unwrap().filter = Some(12.5 * PI);
         own.network.as_mut().unwrap().link_error = Some(0.3);
-        for cfg in [config(true), config(false), differing, rigid, pid, own] {
+        // The period's mean error, checkpointed mid-period (step 90 of periods of 40), alone
+        // and with the network's own filter.
+        let mut mean = config(true);
+        mean.network.as_mut().unwrap().mean_error = true;
+        let mut own_mean = own.clone();
+        own_mean.network.as_mut().unwrap().mean_error = true;
+        for cfg in [
+            config(true),
+            config(false),
+            differing,
+            rigid,
+            pid,
+            own,
+            mean,
+            own_mean,
+        ] {
             let mut c = MultirateController::new(cfg.clone()).unwrap();
             for i in 0..90 {
                 c.step(i as f64 * 0.0005, &meas(i)).unwrap();

@@ -44,6 +44,11 @@ pub trait Params {
         })
     }
 
+    /// `key`'s bool, or `false` when it is absent or None / null.
+    fn optional_flag(&self, key: &'static str) -> Result<bool, Self::Error> {
+        Ok(self.has(key)? && self.flag(key)?)
+    }
+
     /// A whole number `>= 0` that fits a `usize`.
     fn count(&self, key: &'static str) -> Result<usize, Self::Error> {
         let v = self.integer(key)?;
@@ -137,6 +142,8 @@ pub fn controller<P: Params>(d: &P) -> Result<ControllerConfig, P::Error> {
             filter: d.optional_float("network_filter")?,
             // The weight of z_1 in u_k's learning error; absent or None: z_3 alone.
             link_error: d.optional_float("link_error")?,
+            // Whether the update learns from the period's mean error; absent: zeta_k.
+            mean_error: d.optional_flag("mean_error")?,
         }),
         false => None,
     };

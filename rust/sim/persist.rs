@@ -234,6 +234,7 @@ mod tests {
                     robust,
                     filter: None,
                     link_error: None,
+                    mean_error: false,
                 }),
                 trajectory: Sinusoid::paper(),
                 filter: (25.0 * PI, 0.707),

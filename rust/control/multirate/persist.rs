@@ -17,8 +17,10 @@
 //! PID law, and for a controller with a network `"CMAC"` (the network as in a CMAC file),
 //! `"LRNR"` (the learner's history, [`crate::learn::persist`]) and, when the network has its
 //! own velocity filter, `"NFLT"` (its omega_f, f64, then its 4 filters' states, 4 x 2 f64),
-//! and when its torque outputs learn from the link error too, `"LERR"` (the weight c, f64);
-//! both are absent from earlier files, which read as written.
+//! when its torque outputs learn from the link error too, `"LERR"` (the weight c, f64), and
+//! when it learns from the period's mean error, `"ZMEA"` (the sum of the fast steps' zeta
+//! since the last sample, 6 f64, and their count, u64); all three are absent from earlier
+//! files, which read as written.
 //!
 //! A controller checkpoint also holds `"SPEC"`, the configuration itself, so that
 //! [`MultirateController::decode`] rebuilds the controller from the file alone (outside
@@ -170,8 +172,9 @@ fn read_spec(r: &mut Reader<'_>) -> Result<ControllerConfig> {
                 };
                 Robust::from_names(names, deadzone, w_max, smoothing, epsilon)?
             },
-            filter: None,     // "NFLT" sets it
-            link_error: None, // "LERR" sets it
+            filter: None,      // "NFLT" sets it
+            link_error: None,  // "LERR" sets it
+            mean_error: false, // "ZMEA" sets it
         }),
         false => None,
     };
@@ -263,6 +266,11 @@ impl MultirateController {
                 w.f64(c);
                 s.push(*b"LERR", w.finish());
             }
+            if n.cfg.mean_error {
+                let mut w = Writer::new();
+                w.f64s(n.zeta_sum.as_slice()).u64(n.zeta_steps);
+                s.push(*b"ZMEA", w.finish());
+            }
         }
     }
 
@@ -346,6 +354,14 @@ impl MultirateController {
                 }
                 r.end()?;
             }
+            if n.cfg.mean_error {
+                let mut r = s.reader(*b"ZMEA")?;
+                let mut sum = [0.0; 6];
+                r.f64s_into(&mut sum)?;
+                n.zeta_sum = Vector6::from_column_slice(&sum);
+                n.zeta_steps = r.u64()?;
+                r.end()?;
+            }
         }
         Ok(())
     }
@@ -398,6 +414,15 @@ impl MultirateController {
             match cfg.network.as_mut() {
                 Some(n) => n.link_error = Some(c),
                 None => return Err(r.error("a link error without a network")),
+            }
+        }
+        // And the period's mean error, in "ZMEA" (its state, read with the rest).
+        if let Some(b) = s.get(b"ZMEA") {
+            match cfg.network.as_mut() {
+                Some(n) => n.mean_error = true,
+                None => {
+                    return Err(Reader::new(*b"ZMEA", b).error("a mean error without a network"))
+                }
             }
         }
         let mut c = MultirateController::new(cfg).map_err(|e| r.error(e))?;
