@@ -659,6 +659,18 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
             for cfg in cfgs[1:]:
                 assert cfg == cfgs[0].replace(**{field: getattr(cfg, field)})
                 assert getattr(cfg, field) != getattr(cfgs[0], field)
+        # The mean-error round: the preset, its mean error, and the mean with the network's
+        # own filter at the network-filters round's choice.
+        point, mean, both = (longrun.candidate_config(n, *c)
+                             for c in longrun.MEAN_ERROR_CANDIDATES.values())
+        assert point == before and not point.mean_error
+        assert mean == before.replace(mean_error=True)
+        assert both == mean.replace(network_filter_omega_f=2 * math.pi * 18.75)
+        # epsilon under the mean: the preset, then the mean round's run, then larger floors.
+        cfgs = [longrun.candidate_config(n, *c) for c in longrun.MEAN_EPSILON_CANDIDATES.values()]
+        assert cfgs[:2] == [point, mean]
+        assert [c.epsilon for c in cfgs[1:]] == [0.1, 0.2, 0.4]
+        assert all(c == mean.replace(epsilon=c.epsilon) for c in cfgs[2:])
         # The network-filters round chose the network's own filter at 18.75 Hz (the Monte
         # Carlo did not confirm it: the preset keeps none), `network_filter_hz=18.75`.
         chosen = longrun.NETWORK_FILTER_CANDIDATES[
@@ -796,6 +808,31 @@ def test_the_torque_outputs_can_learn_from_the_link_error_too():
             cfg.replace(link_error=bad)
     with pytest.raises(ValueError, match="flexible"):
         paper.experiment(4).replace(plant="rigid", learn=(True, True), link_error=0.3)
+
+
+def test_the_update_can_learn_from_the_periods_mean_error():
+    cfg = paper.variant(paper.experiment(4, plant="calibrated"), "robust", mean_error=False)
+    assert not cfg.mean_error  # as the paper: zeta_k at the sample (eq. 36)
+    ref = na.run(cfg, 2)
+    mean = paper.variant(paper.experiment(4, plant="calibrated"), "robust", mean_error=True)
+    assert mean.mean_error and mean.replace(mean_error=False) == cfg
+    got = na.run(mean, 2)
+    assert got.rms_deg[0] != ref.rms_deg[0]
+    assert got.max_weight[0] != ref.max_weight[0]
+    # It changes what the network learns from, not the loop without it.
+    assert (na.run(mean.replace(network=False), 1).rms_deg.tobytes()
+            == na.run(cfg.replace(network=False), 1).rms_deg.tobytes())
+    change = paper.robust_changes(cfg, mean_error=True)[-1]
+    assert (change.field, change.value) == ("mean_error", True)
+    assert "20 ms period" in change.reason and "10 ms of delay" in change.reason
+    assert all(c.field != "mean_error" for c in paper.robust_changes(cfg, mean_error=False))
+    for bad in (1, 0, None, "yes"):
+        with pytest.raises(ValueError, match="mean_error"):
+            cfg.replace(mean_error=bad)
+    # The rigid arm has one error, z, and learns from its mean as well.
+    rigid = paper.experiment(4).replace(plant="rigid", learn=(True, True), frequency_hz=100.0)
+    assert (na.run(rigid.replace(mean_error=True), 1).rms_deg[0]
+            != na.run(rigid, 1).rms_deg[0])
 
 
 def test_the_filter_lag_destabilises_the_fast_loop_under_heavy_rotor_friction():

@@ -489,8 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "it (kappa), then the rate's norm, gamma, step, epsilon, bound and "
                          "cutoff rechecked there (preset-rates, preset-gamma, preset-step, "
                          "preset-epsilon, preset-bound, preset-filters), the network's own "
-                         "filter (network-filters) and the error the torque outputs learn "
-                         "from (link-error)")
+                         "filter (network-filters), the error the torque outputs learn "
+                         "from (link-error), the period's mean error (mean-error) and "
+                         "epsilon under it (mean-epsilon)")
     lr.add_argument("--test", choices=("learns", "strict"), default="learns",
                     help="with --tune-preset: count a run that learns (the rule behind the "
                          "preset's rate), or (strict) one that learns and lasts (the rule "

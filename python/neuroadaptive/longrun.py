@@ -69,7 +69,7 @@ Candidates = dict[str, tuple[tuple[str, ...], dict[str, Any]]]
 #: measured on: output smoothing with kappa = 2e-3 at the default 12.5 Hz filter. Their
 #: candidates keep it, so that each round reruns as it ran.
 FIRST_ROUNDS: dict[str, Any] = {"kappa": 2e-3, "filter_hz": None, "network_filter_hz": None,
-                                "link_error": None}
+                                "link_error": None, "mean_error": False}
 #: The candidates `tune_preset` measures side by side, each on top of the `robust` variant
 #: (`FIRST_ROUNDS`' smoothing and the projection bound of `paper.robust_changes`).
 #: `gamma` is the delta rule's (an integrated rule takes gamma / h). `error_normalized`'s rate
@@ -130,12 +130,14 @@ FILTER_CANDIDATES: Candidates = {
 KAPPA_CANDIDATES: Candidates = {
     f"error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa {k:g}": (
         ("error_normalized",), {"filter_hz": 25.0, "epsilon": 0.1, "kappa": k, "gamma": 0.2,
-                                "network_filter_hz": None, "link_error": None})
+                                "network_filter_hz": None, "link_error": None,
+                                "mean_error": False})
     for k in (2e-3, 5e-3, 1e-2, 2e-2)
 }
 #: The rounds after `KAPPA_CANDIDATES`: its choice, kappa = 1e-2, at the 25 Hz cutoff.
 LATER_ROUNDS: dict[str, Any] = {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1,
-                                "network_filter_hz": None, "link_error": None}
+                                "network_filter_hz": None, "link_error": None,
+                                "mean_error": False}
 #: The rate's three norms of `RATE_CANDIDATES` at gamma = 0.2, rechecked at the cutoff and
 #: kappa that `KAPPA_CANDIDATES` chose, on the same plants, 500 trials, the strict test (CLI:
 #: `neuroadaptive longrun --tune-preset --candidates preset-rates --test strict --preset-trials
@@ -225,6 +227,35 @@ LINK_ERROR_CANDIDATES: Candidates = {
         ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "link_error": c})
     for c in (None, 0.1, 0.3, 1.0)
 }
+#: What the update learns from under today's preset (`paper.robust_changes`' `mean_error`):
+#: eq. (36)'s zeta_k at the sample (the preset) against the mean of the fast loop's zeta over
+#: the period that ends at the sample, alone and with the network's own 18.75 Hz filter
+#: (`NETWORK_FILTER_CANDIDATES`' choice). Both keep the encoders' noise that the loop's 25 Hz
+#: filter passes above the network's Nyquist frequency out of what it learns; the mean costs
+#: h / 2 of delay and no filter state. The same plants, 500 trials, the strict test (CLI:
+#: `--candidates mean-error --test strict --preset-trials 500`).
+MEAN_ERROR_CANDIDATES: Candidates = {
+    f"error_normalized eps 0.1, gamma 20 /s, filter 25 Hz, kappa 0.01, "
+    f"{'zeta_k' if not mean else 'mean zeta'}"
+    f"{'' if hz is None else f', network filter {hz:g} Hz'}": (
+        ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "mean_error": mean,
+                                "network_filter_hz": hz})
+    for mean, hz in ((False, None), (True, None), (True, 18.75))
+}
+#: The normalisation's floor epsilon under the period's mean error: the mean takes the noise
+#: out of ||zeta||, so the error-normalised step gamma / (epsilon + ||zeta||) near
+#: convergence grows toward gamma / epsilon (`MEAN_ERROR_CANDIDATES`: the mean alone learns
+#: slowly and settles high on experiment 2, where a fixed rate learns as fast with the mean
+#: as without it). Today's preset, then the mean at epsilon 0.1 (`MEAN_ERROR_CANDIDATES`' run),
+#: 0.2 and 0.4. The same plants, 500 trials, the strict test (CLI: `--candidates
+#: mean-epsilon --test strict --preset-trials 500`).
+MEAN_EPSILON_CANDIDATES: Candidates = {
+    f"error_normalized eps {eps:g}, gamma 20 /s, filter 25 Hz, kappa 0.01, "
+    f"{'mean zeta' if mean else 'zeta_k'}": (
+        ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "mean_error": mean,
+                                "epsilon": eps})
+    for mean, eps in ((False, 0.1), (True, 0.1), (True, 0.2), (True, 0.4))
+}
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
@@ -244,6 +275,8 @@ CANDIDATE_SETS: dict[str, tuple[Candidates, int, dict[str, tuple[str, float, flo
     "preset-filters": (PRESET_FILTER_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "network-filters": (NETWORK_FILTER_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "link-error": (LINK_ERROR_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "mean-error": (MEAN_ERROR_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "mean-epsilon": (MEAN_EPSILON_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
 }
 #: The fields of a `tune_preset` candidate that change the loop without the network too: a
 #: candidate whose config differs from the experiment's in one is judged against the baseline
