@@ -152,8 +152,7 @@ pub struct NetworkConfig {
 
 /// The `Debug` rendering is a checkpoint's fingerprint (see
 /// [`MultirateController::fingerprint`]): `filter`, `link_error` and `mean_error` appear only
-/// when set, so
-/// the checkpoints written before the network had them keep theirs.
+/// when set, so the checkpoints written before the network had them keep theirs.
 impl std::fmt::Debug for NetworkConfig {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let mut d = f.debug_struct("NetworkConfig");
@@ -1342,5 +1341,17 @@ mod tests {
         let e = MultirateController::decode(&crate::persist::encode(*b"CTRL", &other));
         let e = e.unwrap_err().to_string();
         assert!(e.starts_with("wrong configuration"), "{e}");
+        // A network option's section in the checkpoint of a controller without a network.
+        for (tag, what) in [
+            (*b"NFLT", "a network filter"),
+            (*b"LERR", "a link error"),
+            (*b"ZMEA", "a mean error"),
+        ] {
+            let mut extra = crate::persist::decode(&small.encode(), *b"CTRL").unwrap();
+            extra.push(tag, 1.0f64.to_le_bytes().to_vec());
+            let e = MultirateController::decode(&crate::persist::encode(*b"CTRL", &extra));
+            let e = e.unwrap_err().to_string();
+            assert!(e.contains(&format!("{what} without a network")), "{e}");
+        }
     }
 }

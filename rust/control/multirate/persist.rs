@@ -59,6 +59,18 @@ fn pair(r: &mut Reader<'_>) -> Result<Vector2<f64>> {
     Ok(Vector2::new(a[0], a[1]))
 }
 
+/// The network of `cfg`, for an option that section `r` sets (`what`): a format error when
+/// the configuration has no network.
+fn network_of<'a>(
+    cfg: &'a mut ControllerConfig,
+    r: &Reader<'_>,
+    what: &str,
+) -> Result<&'a mut NetworkConfig> {
+    cfg.network
+        .as_mut()
+        .ok_or_else(|| r.error(format!("{what} without a network")))
+}
+
 fn name<'a>(r: &mut Reader<'a>) -> Result<&'a str> {
     let b = r.bytes()?;
     std::str::from_utf8(b).map_err(|_| r.error("a name is not UTF-8"))
@@ -397,33 +409,23 @@ impl MultirateController {
             e => e,
         })?;
         r.end()?;
-        // The network's own filter (later than SPEC's layout) is in "NFLT" when it has one.
+        // The network options later than SPEC's layout, each in a section of its own when set:
+        // the network's own filter in "NFLT", the link error's weight in "LERR", the period's
+        // mean error in "ZMEA" (whose state read_sections reads with the rest).
         if let Some(b) = s.get(b"NFLT") {
             let mut r = Reader::new(*b"NFLT", b);
             let omega = r.f64()?;
-            match cfg.network.as_mut() {
-                Some(n) => n.filter = Some(omega),
-                None => return Err(r.error("a network filter without a network")),
-            }
+            network_of(&mut cfg, &r, "a network filter")?.filter = Some(omega);
         }
-        // So is the weight of the link error in u_k's learning error, in "LERR".
         if let Some(b) = s.get(b"LERR") {
             let mut r = Reader::new(*b"LERR", b);
             let c = r.f64()?;
             r.end()?;
-            match cfg.network.as_mut() {
-                Some(n) => n.link_error = Some(c),
-                None => return Err(r.error("a link error without a network")),
-            }
+            network_of(&mut cfg, &r, "a link error")?.link_error = Some(c);
         }
-        // And the period's mean error, in "ZMEA" (its state, read with the rest).
         if let Some(b) = s.get(b"ZMEA") {
-            match cfg.network.as_mut() {
-                Some(n) => n.mean_error = true,
-                None => {
-                    return Err(Reader::new(*b"ZMEA", b).error("a mean error without a network"))
-                }
-            }
+            let r = Reader::new(*b"ZMEA", b);
+            network_of(&mut cfg, &r, "a mean error")?.mean_error = true;
         }
         let mut c = MultirateController::new(cfg).map_err(|e| r.error(e))?;
         persist::check_config(&s, &c.fingerprint(), "controller")?;
