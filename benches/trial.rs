@@ -46,6 +46,7 @@ fn paper_trial(network: bool) -> SimConfig {
                 filter: None,
                 link_error: None,
                 mean_error: false,
+                rms_norm: false,
             }),
             trajectory: Sinusoid::paper(),
             filter: (25.0 * PI, 0.707),

@@ -67,6 +67,7 @@ fn network(rule: UpdateRule) -> NetworkConfig {
         link_error: Some(0.3),
         // The period's mean error, so its path (and the own filter's second zeta) is counted.
         mean_error: true,
+        rms_norm: true,
     }
 }
 

@@ -87,8 +87,11 @@ def test_controller_resume_is_bit_identical(tmp_path: Path, update: str, robust:
 @pytest.mark.parametrize("option", [{"network_filter_omega_f": 2 * np.pi * 12.5},
                                     {"link_error": 0.3}, {"mean_error": True},
                                     {"mean_error": True,
-                                     "network_filter_omega_f": 2 * np.pi * 12.5}],
-                         ids=["own filter", "link error", "mean error", "mean error, own filter"])
+                                     "network_filter_omega_f": 2 * np.pi * 12.5},
+                                    {"rms_norm": True},
+                                    {"mean_error": True, "rms_norm": True, "link_error": 0.3}],
+                         ids=["own filter", "link error", "mean error", "mean error, own filter",
+                              "RMS norm", "mean error, RMS norm, link error"])
 def test_a_controller_with_a_network_option_resumes_bit_identically(
         tmp_path: Path, option: dict[str, float]) -> None:
     cfg = small(**option)

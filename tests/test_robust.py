@@ -671,6 +671,10 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
         assert cfgs[:2] == [point, mean]
         assert [c.epsilon for c in cfgs[1:]] == [0.1, 0.2, 0.4]
         assert all(c == mean.replace(epsilon=c.epsilon) for c in cfgs[2:])
+        # The RMS norm: the preset, the mean alone (as in the mean-error round), the mean with
+        # the RMS norm, zeta_k with it.
+        cfgs = [longrun.candidate_config(n, *c) for c in longrun.MEAN_RMS_CANDIDATES.values()]
+        assert cfgs == [point, mean, mean.replace(rms_norm=True), point.replace(rms_norm=True)]
         # The network-filters round chose the network's own filter at 18.75 Hz (the Monte
         # Carlo did not confirm it: the preset keeps none), `network_filter_hz=18.75`.
         chosen = longrun.NETWORK_FILTER_CANDIDATES[
@@ -833,6 +837,56 @@ def test_the_update_can_learn_from_the_periods_mean_error():
     rigid = paper.experiment(4).replace(plant="rigid", learn=(True, True), frequency_hz=100.0)
     assert (na.run(rigid.replace(mean_error=True), 1).rms_deg[0]
             != na.run(rigid, 1).rms_deg[0])
+
+
+def test_the_learner_can_take_the_errors_size_from_the_caller():
+    # magnitude: each output's error size for the rates, while the step is along zeta.
+    size = np.array([0.9, 0.2])
+    c = small()
+    want = sigma_step(c, X, ZETA, 0.2 / (0.5 + np.linalg.norm(size)), 0.3)
+    na.Learner("delta", c, robust="error_normalized", epsilon=0.5).update(
+        X, ZETA, 0.2, 0.3, 1.0, magnitude=size)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    c = small(outputs=2)
+    want = np.column_stack([sigma_step(c, X, ZETA, 0.2 / (0.5 + m), 0.3)[:, j]
+                            for j, m in enumerate(size)])
+    na.Learner("delta", c, robust="output_error_normalized", epsilon=0.5).update(
+        X, ZETA, 0.2, 0.3, 1.0, magnitude=size)
+    np.testing.assert_allclose(c.weights, want, rtol=0, atol=1e-15)
+    # |zeta_j| given is no size given, to the bit.
+    a, b = small(), small()
+    na.Learner("delta", a, robust="error_normalized", epsilon=0.5).update(X, ZETA, 0.2, 0.3, 1.0)
+    na.Learner("delta", b, robust="error_normalized", epsilon=0.5).update(
+        X, ZETA, 0.2, 0.3, 1.0, magnitude=np.abs(ZETA))
+    assert a.weights.tobytes() == b.weights.tobytes()
+    for bad in ([0.1], [0.1, -0.2], [np.nan, 0.1]):
+        with pytest.raises(ValueError, match="magnitude"):
+            na.Learner("delta", small(), robust="error_normalized", epsilon=0.5).update(
+                X, ZETA, 0.2, 0.3, 1.0, magnitude=bad)
+
+
+def test_the_rate_can_be_normalised_by_the_periods_rms_error():
+    exp = paper.experiment(4, plant="calibrated")
+    mean = paper.variant(exp, "robust", mean_error=True)
+    assert not mean.rms_norm  # the size of the error it learns from
+    rms = paper.variant(exp, "robust", mean_error=True, rms_norm=True)
+    assert rms.replace(rms_norm=False) == mean
+    ref, got = na.run(mean, 2), na.run(rms, 2)
+    assert got.rms_deg[1] != ref.rms_deg[1] and got.max_weight[1] != ref.max_weight[1]
+    # It changes only the rates that measure the error: a fixed rate learns the same bits.
+    fixed = paper.variant(exp, "robust", mean_error=True, modifications=())
+    assert (na.run(fixed.replace(rms_norm=True), 2).rms_deg.tobytes()
+            == na.run(fixed, 2).rms_deg.tobytes())
+    # Along zeta_k too (no mean): another run than zeta_k's own size.
+    point = paper.variant(exp, "robust")
+    assert na.run(point.replace(rms_norm=True), 2).rms_deg[1] != na.run(point, 2).rms_deg[1]
+    change = paper.robust_changes(exp, rms_norm=True)[-1]
+    assert (change.field, change.value) == ("rms_norm", True)
+    assert "20 ms period" in change.reason
+    assert all(c.field != "rms_norm" for c in paper.robust_changes(exp))
+    for bad in (1, None, "yes"):
+        with pytest.raises(ValueError, match="rms_norm"):
+            exp.replace(rms_norm=bad)
 
 
 def test_the_filter_lag_destabilises_the_fast_loop_under_heavy_rotor_friction():

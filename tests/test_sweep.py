@@ -487,10 +487,11 @@ def test_cli_parses_values() -> None:
 def test_an_option_left_off_keeps_the_sweep_id_it_had_before_it_existed(base, monkeypatch) -> None:
     sweep_module = sys.modules["neuroadaptive.sweep"]
     now = sweep_module._sweep_id(base, ("frequency_hz",), TRIALS, {})
-    on = sweep_module._sweep_id(base.replace(mean_error=True), ("frequency_hz",), TRIALS, {})
+    on = [sweep_module._sweep_id(base.replace(**{k: True}), ("frequency_hz",), TRIALS, {})
+          for k in sweep_module._OPTIONS_OFF]
     full = na.ExperimentConfig.to_dict
     # A configuration from before the option existed: its dict has no such key.
     monkeypatch.setattr(na.ExperimentConfig, "to_dict", lambda self: {
         k: v for k, v in full(self).items() if k not in sweep_module._OPTIONS_OFF})
     assert sweep_module._sweep_id(base, ("frequency_hz",), TRIALS, {}) == now
-    assert on != now  # the option on is another sweep
+    assert now not in on and len(set(on)) == len(on)  # each option on is another sweep

@@ -145,6 +145,7 @@ class Learner:
         learn: npt.ArrayLike | None = None,
         *,
         saturation: npt.ArrayLike | None = None,
+        magnitude: npt.ArrayLike | None = None,
     ) -> None: ...
     def reset(self) -> None: ...
     @property

@@ -490,8 +490,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "cutoff rechecked there (preset-rates, preset-gamma, preset-step, "
                          "preset-epsilon, preset-bound, preset-filters), the network's own "
                          "filter (network-filters), the error the torque outputs learn "
-                         "from (link-error), the period's mean error (mean-error) and "
-                         "epsilon under it (mean-epsilon)")
+                         "from (link-error), the period's mean error (mean-error), "
+                         "epsilon under it (mean-epsilon) and the rate's norm from the "
+                         "period's RMS error (mean-rms)")
     lr.add_argument("--test", choices=("learns", "strict"), default="learns",
                     help="with --tune-preset: count a run that learns (the rule behind the "
                          "preset's rate), or (strict) one that learns and lasts (the rule "

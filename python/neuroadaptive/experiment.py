@@ -192,6 +192,11 @@ class ExperimentConfig:
     # period ending at the sample (an anti-aliasing filter in front of the network's sampler);
     # False (the paper, eq. 36): zeta_k at the sample
     mean_error: bool = False
+    # True: the error's size, for the modifications that measure one (the error-normalised
+    # rates, e-modification, the deadzone), is the RMS of the fast loop's learning errors over
+    # the network period ending at the sample, while the update learns along its error (with
+    # mean_error: the mean); False: that error's own size
+    rms_norm: bool = False
     # --- the plant (Table 1, section 4.1) ---
     # the arm: "flexible" or "rigid" (the rigid arm takes the same rotor friction at its joints
     # and the same drive, with the static level only as its Stribeck peak: no stick-slip)
@@ -282,8 +287,9 @@ class ExperimentConfig:
                 raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
         _optional("network_filter_omega_f", self.network_filter_omega_f, zero=False)
         _optional("link_error", self.link_error, zero=True)
-        if not isinstance(self.mean_error, bool):
-            raise ValueError(f"mean_error: must be a bool, got {self.mean_error!r}")
+        for name in ("mean_error", "rms_norm"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: must be a bool, got {getattr(self, name)!r}")
         if self.link_error is not None and self.plant != "flexible":
             raise ValueError(f"link_error: needs plant='flexible' (z_1 and z_3 are the flexible "
                              f"arm's errors), got plant={self.plant!r}")
@@ -428,6 +434,7 @@ class ExperimentConfig:
             "network_filter": self.network_filter_omega_f,
             "link_error": self.link_error,
             "mean_error": self.mean_error,
+            "rms_norm": self.rms_norm,
             "u_max": self.u_max,
             "encoders": self.encoders,
             "ideal_velocities": self.ideal_velocities,

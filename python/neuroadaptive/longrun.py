@@ -69,7 +69,8 @@ Candidates = dict[str, tuple[tuple[str, ...], dict[str, Any]]]
 #: measured on: output smoothing with kappa = 2e-3 at the default 12.5 Hz filter. Their
 #: candidates keep it, so that each round reruns as it ran.
 FIRST_ROUNDS: dict[str, Any] = {"kappa": 2e-3, "filter_hz": None, "network_filter_hz": None,
-                                "link_error": None, "mean_error": False}
+                                "link_error": None, "mean_error": False,
+                                "rms_norm": False}
 #: The candidates `tune_preset` measures side by side, each on top of the `robust` variant
 #: (`FIRST_ROUNDS`' smoothing and the projection bound of `paper.robust_changes`).
 #: `gamma` is the delta rule's (an integrated rule takes gamma / h). `error_normalized`'s rate
@@ -131,13 +132,13 @@ KAPPA_CANDIDATES: Candidates = {
     f"error_normalized eps 0.1, gamma 0.2, filter 25 Hz, kappa {k:g}": (
         ("error_normalized",), {"filter_hz": 25.0, "epsilon": 0.1, "kappa": k, "gamma": 0.2,
                                 "network_filter_hz": None, "link_error": None,
-                                "mean_error": False})
+                                "mean_error": False, "rms_norm": False})
     for k in (2e-3, 5e-3, 1e-2, 2e-2)
 }
 #: The rounds after `KAPPA_CANDIDATES`: its choice, kappa = 1e-2, at the 25 Hz cutoff.
 LATER_ROUNDS: dict[str, Any] = {"kappa": 1e-2, "filter_hz": 25.0, "epsilon": 0.1,
                                 "network_filter_hz": None, "link_error": None,
-                                "mean_error": False}
+                                "mean_error": False, "rms_norm": False}
 #: The rate's three norms of `RATE_CANDIDATES` at gamma = 0.2, rechecked at the cutoff and
 #: kappa that `KAPPA_CANDIDATES` chose, on the same plants, 500 trials, the strict test (CLI:
 #: `neuroadaptive longrun --tune-preset --candidates preset-rates --test strict --preset-trials
@@ -256,6 +257,20 @@ MEAN_EPSILON_CANDIDATES: Candidates = {
                                 "epsilon": eps})
     for mean, eps in ((False, 0.1), (True, 0.1), (True, 0.2), (True, 0.4))
 }
+#: The error-normalised rate's norm under the period's mean error: the period's RMS error,
+#: sqrt(mean ||zeta||^2), keeps the noise power that ||zeta_k|| carries, so the step stays
+#: where it was while the update learns along the mean (`MEAN_EPSILON_CANDIDATES`: a larger
+#: floor mends experiment 2 but lets experiment 4 climb). Today's preset, the mean alone (both
+#: as in `MEAN_ERROR_CANDIDATES`), the mean normalised by the RMS, and zeta_k normalised by
+#: the RMS. The same plants, 500 trials, the strict test (CLI: `--candidates mean-rms --test
+#: strict --preset-trials 500`).
+MEAN_RMS_CANDIDATES: Candidates = {
+    f"error_normalized eps 0.1, gamma 20 /s, filter 25 Hz, kappa 0.01, "
+    f"{'mean zeta' if mean else 'zeta_k'}{', RMS norm' if rms else ''}": (
+        ("error_normalized",), {**LATER_ROUNDS, "gamma_per_s": 20.0, "mean_error": mean,
+                                "rms_norm": rms})
+    for mean, rms in ((False, False), (True, False), (True, True), (False, True))
+}
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
@@ -277,6 +292,7 @@ CANDIDATE_SETS: dict[str, tuple[Candidates, int, dict[str, tuple[str, float, flo
     "link-error": (LINK_ERROR_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "mean-error": (MEAN_ERROR_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "mean-epsilon": (MEAN_EPSILON_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "mean-rms": (MEAN_RMS_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
 }
 #: The fields of a `tune_preset` candidate that change the loop without the network too: a
 #: candidate whose config differs from the experiment's in one is judged against the baseline

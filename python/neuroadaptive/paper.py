@@ -153,11 +153,13 @@ VARIANTS = ("as_stated", "learning", "robust")
 #: learning from z_3 + c z_1) is off: the strict test kept z_3 alone (`--candidates
 #: link-error`). `mean_error` (the update learning from the period's mean of zeta) is off: the
 #: strict test chose it with `network_filter_hz=18.75` (`--candidates mean-error`) and the
-#: Monte Carlo passed 18 of 20 with it.
+#: Monte Carlo passed 18 of 20 with it. `rms_norm` (the error-normalised rate's norm from the
+#: period's RMS error) is off.
 ROBUST: dict[str, Any] = {"kappa": 1e-2, "nu": 0.0, "bound_factor": 2.0,
                           "modifications": ("error_normalized",), "gamma_per_s": 20.0,
                           "epsilon": 0.1, "filter_hz": 25.0, "network_filter_hz": None,
-                          "link_error": None, "mean_error": False}
+                          "link_error": None, "mean_error": False,
+                          "rms_norm": False}
 
 
 def weight_bound(cfg: ExperimentConfig, bound_factor: float = ROBUST["bound_factor"]) -> float:
@@ -214,6 +216,7 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
                    network_filter_hz: float | None = ROBUST["network_filter_hz"],
                    link_error: float | None = ROBUST["link_error"],
                    mean_error: bool = ROBUST["mean_error"],
+                   rms_norm: bool = ROBUST["rms_norm"],
                    ) -> tuple[Change, ...]:
     """The `robust` variant's changes for `cfg`: the `learning` changes (its leakage replaced
     by `nu`, its rate by `gamma_per_s`), then output smoothing with gain `kappa / h^2`, the
@@ -244,7 +247,11 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
     sample) makes the update learn from the mean of the fast loop's zeta over the period
     that ends at the sample (`ExperimentConfig.mean_error`): an integrate-and-dump filter in
     front of the network's sampler, which keeps the encoders' noise above its Nyquist
-    frequency out of what it learns."""
+    frequency out of what it learns. `rms_norm` (False: the size of the error it learns from)
+    normalises the error-normalised rate by the RMS of the fast loop's errors over the period
+    (`ExperimentConfig.rms_norm`): with the mean alone, the normalisation loses the noise
+    power that ||zeta_k|| carries, and gamma / (epsilon + ||zeta||) grows toward
+    gamma / epsilon as the network converges."""
     omega_f = _filter_omega(cfg, filter_hz)
     network_omega_f = _filter_omega(cfg, network_filter_hz, "network_filter_hz")
     h = 1.0 / cfg.frequency_hz
@@ -318,6 +325,13 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
             f"at every multiple of {cfg.frequency_hz:g} Hz, {500 * h:g} ms of delay), and "
             f"the encoders' noise aliased into zeta_k is what the network learns as it "
             f"settles (docs/paper.md#r4-the-long-run)."),)),
+        *(() if not rms_norm else (Change(
+            "rms_norm", True,
+            f"the error-normalised rate's norm is the RMS of the fast loop's errors over each "
+            f"{1000 * h:g} ms period, while the update learns along its error: the RMS keeps "
+            f"the noise power that ||zeta_k|| carries, which the period's mean removes, so "
+            f"the step does not grow toward gamma / epsilon as the network converges "
+            f"(docs/paper.md#r4-the-long-run)."),)),
     )
 
 

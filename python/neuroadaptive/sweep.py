@@ -560,7 +560,7 @@ def _known_metrics(fut: Future[Any], job: _Job, trials: int, curves: bool) -> di
 
 
 #: Options that are off at a value other than None, with that value (`_sweep_id`).
-_OPTIONS_OFF: dict[str, Any] = {"mean_error": False}
+_OPTIONS_OFF: dict[str, Any] = {"mean_error": False, "rms_norm": False}
 
 
 def _sweep_id(base: ExperimentConfig, swept: Sequence[str], trials: int,

@@ -148,11 +148,21 @@ pub struct NetworkConfig {
     /// `phi z` over the period for the cells at the sample. The first sample after a reset
     /// has no period behind it and learns from `zeta_k`.
     pub mean_error: bool,
+    /// Whether the error's size, for the modifications that measure one (the error-normalised
+    /// rates, e-modification, the deadzone), is the RMS of the fast loop's learning errors
+    /// over the network period that ends at the sample, `sqrt(mean zeta_j^2)` per output, in
+    /// place of `|zeta_j|` of the error the update learns from (`false`: that error's own
+    /// size). The update still learns along its error ([`Self::mean_error`]: the mean). The
+    /// RMS keeps the noise power that `|zeta_k|` carries on average, which the mean removes:
+    /// with the mean alone, `gamma / (epsilon + ||zeta||)` grows toward `gamma / epsilon` as
+    /// the network converges. The same fast steps as the mean's; the first sample after a
+    /// reset uses `|zeta_k|`.
+    pub rms_norm: bool,
 }
 
 /// The `Debug` rendering is a checkpoint's fingerprint (see
-/// [`MultirateController::fingerprint`]): `filter`, `link_error` and `mean_error` appear only
-/// when set, so the checkpoints written before the network had them keep theirs.
+/// [`MultirateController::fingerprint`]): `filter`, `link_error`, `mean_error` and `rms_norm`
+/// appear only when set, so the checkpoints written before the network had them keep theirs.
 impl std::fmt::Debug for NetworkConfig {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let mut d = f.debug_struct("NetworkConfig");
@@ -175,6 +185,9 @@ impl std::fmt::Debug for NetworkConfig {
         }
         if self.mean_error {
             d.field("mean_error", &true);
+        }
+        if self.rms_norm {
+            d.field("rms_norm", &true);
         }
         d.finish()
     }
@@ -289,10 +302,49 @@ struct Network {
     h: f64,
     /// Its own velocity filters ([`NetworkConfig::filter`]), or `None`: the fast loop's.
     filters: Option<[VelocityFilter; 4]>,
-    /// The sum of the fast steps' `zeta` since the last sample, and how many
-    /// ([`NetworkConfig::mean_error`]).
-    zeta_sum: Vector6<f64>,
-    zeta_steps: u64,
+    /// The fast steps' errors since the last sample ([`NetworkConfig::mean_error`],
+    /// [`NetworkConfig::rms_norm`]).
+    period: PeriodError,
+}
+
+/// The fast loop's errors over one network period: the sum of `zeta`, the sum of the squares
+/// of the learning error (with [`NetworkConfig::link_error`]'s term), and how many steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct PeriodError {
+    sum: Vector6<f64>,
+    squares: Vector6<f64>,
+    steps: u64,
+}
+
+impl PeriodError {
+    /// Adds one fast step's `zeta`.
+    fn add(&mut self, zeta: &Vector6<f64>, link_error: Option<f64>) {
+        self.sum += zeta;
+        let e = learning_error(*zeta, link_error);
+        self.squares += e.component_mul(&e);
+        self.steps += 1;
+    }
+
+    /// The period's mean `zeta` and RMS learning error per output (`None` without a step),
+    /// and empties it.
+    fn take(&mut self) -> Option<(Vector6<f64>, Vector6<f64>)> {
+        let n = std::mem::take(self);
+        (n.steps > 0).then(|| {
+            let steps = n.steps as f64;
+            (n.sum / steps, (n.squares / steps).map(f64::sqrt))
+        })
+    }
+}
+
+/// The error the network's outputs learn from: `zeta`, with `c z_1` added to `u_k`'s `z_3`
+/// for [`NetworkConfig::link_error`] `Some(c)` (outputs `[mu_1k(2), mu_2k(2), u_k(2)]`).
+fn learning_error(mut zeta: Vector6<f64>, link_error: Option<f64>) -> Vector6<f64> {
+    if let Some(c) = link_error {
+        for j in 0..2 {
+            zeta[4 + j] += c * zeta[j];
+        }
+    }
+    zeta
 }
 
 /// The fast law resolved once at construction.
@@ -491,8 +543,7 @@ impl MultirateController {
         }
         if let Some(n) = self.network.as_mut() {
             n.learner.reset();
-            n.zeta_sum = Vector6::zeros();
-            n.zeta_steps = 0;
+            n.period = PeriodError::default();
         }
     }
 
@@ -647,15 +698,15 @@ impl MultirateController {
             Feedback::Pid(pid) => pid.step(&meas.theta, &meas.theta_dot, &desired),
             law => {
                 let fb = law.backstepping(&meas, &desired, &self.held);
-                if let Some(net) = self.network.as_mut().filter(|n| n.cfg.mean_error) {
+                let over_period = |n: &&mut Network| n.cfg.mean_error || n.cfg.rms_norm;
+                if let Some(net) = self.network.as_mut().filter(over_period) {
                     // The errors the network sees over its period, from what it samples.
                     let zeta = match net.filters {
                         Some(_) => law.backstepping(&sampled, &desired, &self.held),
                         None => fb,
                     };
                     if let Some((_, zeta)) = zeta {
-                        net.zeta_sum += zeta;
-                        net.zeta_steps += 1;
+                        net.period.add(&zeta, net.cfg.link_error);
                     }
                 }
                 fb.map_or(Vector2::zeros(), |b| b.0)
@@ -776,8 +827,7 @@ impl Network {
                 None => None,
             },
             cmac,
-            zeta_sum: Vector6::zeros(),
-            zeta_steps: 0,
+            period: PeriodError::default(),
         })
     }
 
@@ -808,21 +858,17 @@ impl Network {
         let Some((u_raw, mut zeta)) = law.backstepping(m, d, held) else {
             return Ok(0);
         };
-        if self.cfg.mean_error {
-            // The mean over the period that ends here (the first sample has none: zeta_k).
-            if self.zeta_steps > 0 {
-                zeta = self.zeta_sum / self.zeta_steps as f64;
+        // The period that ends here (the first sample has none: zeta_k and its size).
+        let mut rms = None;
+        if let Some((mean, r)) = self.period.take() {
+            if self.cfg.mean_error {
+                zeta = mean;
             }
-            self.zeta_sum = Vector6::zeros();
-            self.zeta_steps = 0;
+            rms = self.cfg.rms_norm.then_some(r);
         }
-        if let Some(c) = self.cfg.link_error {
-            // u_k learns from z_3 + c z_1 (outputs [mu_1k(2), mu_2k(2), u_k(2)]).
-            for j in 0..2 {
-                zeta[4 + j] += c * zeta[j];
-            }
-        }
+        let zeta = learning_error(zeta, self.cfg.link_error);
         let zeta = &zeta.as_slice()[..self.output.len()];
+        let magnitude = rms.as_ref().map(|r| &r.as_slice()[..self.output.len()]);
         let saturation = if self.cfg.robust.has(Modification::AntiWindup) {
             // The sign of each output's torque's saturation at this sample, from the torque
             // before saturation under the new mu_k: output j drives joint j % 2 (the outputs
@@ -844,6 +890,7 @@ impl Network {
             self.h,
             &self.cfg.learn,
             saturation,
+            magnitude,
         )?;
         Ok(self.active.collisions())
     }
@@ -910,6 +957,7 @@ mod tests {
                 filter: None,
                 link_error: None,
                 mean_error: false,
+                rms_norm: false,
             }),
             trajectory: Sinusoid::paper(),
             filter: (25.0 * PI, 0.707),
@@ -1196,25 +1244,34 @@ mod tests {
         assert!(format!("{with:?}").contains("link_error: 0.3"));
     }
 
-    #[test]
-    fn the_update_can_learn_from_the_periods_mean_error() {
-        // Measurements with velocities, so the test computes the fast loop's zeta itself.
-        let m = |i: usize| Measurement {
+    /// Measurements with velocities, so a test computes the fast loop's zeta itself.
+    fn moving(i: usize) -> Measurement {
+        Measurement {
             velocities: Some((Vector2::new(0.1, -0.05), Vector2::new(0.02, 0.3))),
             ..meas(i)
+        }
+    }
+
+    fn t(i: usize) -> f64 {
+        i as f64 * 0.0005
+    }
+
+    /// The fast law's zeta at step `i` of [`moving`] under `c`'s held terms.
+    fn fast_zeta(c: &MultirateController, i: usize) -> Vector6<f64> {
+        let (m, v) = (moving(i), moving(i).velocities.unwrap());
+        let fm = FlexMeasurement {
+            theta: m.theta,
+            theta_dot: v.0,
+            phi: m.phi,
+            phi_dot: v.1,
         };
-        let t = |i: usize| i as f64 * 0.0005;
-        let zeta = |c: &MultirateController, i: usize| {
-            let v = m(i).velocities.unwrap();
-            let fm = FlexMeasurement {
-                theta: m(i).theta,
-                theta_dot: v.0,
-                phi: m(i).phi,
-                phi_dot: v.1,
-            };
-            let d = c.cfg.trajectory.sample(t(i));
-            c.feedback.backstepping(&fm, &d, c.held()).unwrap().1
-        };
+        let d = c.cfg.trajectory.sample(t(i));
+        c.feedback.backstepping(&fm, &d, c.held()).unwrap().1
+    }
+
+    #[test]
+    fn the_update_can_learn_from_the_periods_mean_error() {
+        let (m, zeta) = (moving, fast_zeta);
         let mut point = controller(|_| {}).unwrap();
         let mut mean = controller(|n| n.mean_error = true).unwrap();
         // Step 0 samples with no period behind it: zeta_k, to the bit.
@@ -1229,17 +1286,17 @@ mod tests {
             mean.step(t(i), &m(i)).unwrap();
         }
         let net = mean.network.as_ref().unwrap();
-        assert_eq!((net.zeta_sum, net.zeta_steps), (sum, 40));
+        assert_eq!((net.period.sum, net.period.steps), (sum, 40));
         // The sample at step 40 learns from sum / 40: the delta rule with leakage is linear
         // in the error, w + gamma (phi zeta - nu w), so a zero sum leaves the leakage alone
         // and twice the sum twice the error's part.
         let step = |scale: f64| {
             let mut c = mean.clone();
-            c.network.as_mut().unwrap().zeta_sum = sum * scale;
+            c.network.as_mut().unwrap().period.sum = sum * scale;
             c.step(t(40), &m(40)).unwrap();
             let n = c.network.as_ref().unwrap();
             // Emptied at the sample, then the first of the next period (under the new mu_k).
-            assert_eq!((n.zeta_sum, n.zeta_steps), (zeta(&c, 40), 1));
+            assert_eq!((n.period.sum, n.period.steps), (zeta(&c, 40), 1));
             w(&c)
         };
         let (none, once, twice) = (step(0.0), step(1.0), step(2.0));
@@ -1256,13 +1313,99 @@ mod tests {
         assert_ne!(w(&point), once, "zeta_k at step 40 is another error");
         mean.reset();
         let net = mean.network.as_ref().unwrap();
-        assert_eq!((net.zeta_sum, net.zeta_steps), (Vector6::zeros(), 0));
+        assert_eq!(net.period, PeriodError::default());
         // The fingerprint of a network without it is the one it always had.
         let net = config(true).network.unwrap();
         assert!(!format!("{net:?}").contains("mean_error"));
         let mut with = net.clone();
         with.mean_error = true;
         assert!(format!("{with:?}").contains("mean_error: true"));
+    }
+
+    #[test]
+    fn the_error_normalised_rate_can_take_the_periods_rms_error() {
+        let (m, zeta) = (moving, fast_zeta);
+        let normalised = Robust::from_names("error_normalized", 0.0, 0.0, 0.0, 0.1).unwrap();
+        let link = Some(0.3);
+        let edit = |n: &mut NetworkConfig| {
+            (n.robust, n.link_error, n.rms_norm) = (normalised, link, true);
+        };
+        let mut rms = controller(edit).unwrap();
+        let mut point = controller(|n| (n.robust, n.link_error) = (normalised, link)).unwrap();
+        // Step 0 samples with no period behind it: |zeta_k|, to the bit.
+        rms.step(t(0), &m(0)).unwrap();
+        point.step(t(0), &m(0)).unwrap();
+        let w = |c: &MultirateController| c.cmac().unwrap().weights().to_vec();
+        assert_eq!(w(&rms), w(&point));
+        // Over the period the squares of the learning error (z_3 + 0.3 z_1 for u_k) add up.
+        let mut squares = Vector6::zeros();
+        for i in 0..40 {
+            let e = learning_error(zeta(&rms, i), link);
+            squares += e.component_mul(&e);
+            if i > 0 {
+                rms.step(t(i), &m(i)).unwrap();
+                point.step(t(i), &m(i)).unwrap();
+            }
+        }
+        let p = rms.network.as_ref().unwrap().period;
+        assert_eq!((p.steps, p.sum), (40, (0..40).map(|i| zeta(&rms, i)).sum()));
+        let tol = 1e-15 * squares.norm();
+        assert!(
+            (p.squares - squares).norm() <= tol,
+            "{:?} {squares:?}",
+            p.squares
+        );
+        // The sample at step 40 learns along zeta_k at the rate gamma / (epsilon + ||rms||):
+        // (epsilon + ||rms||) doubled by scaling the squares halves every weight's change.
+        let before = w(&rms);
+        let n1 = (squares / 40.0).map(f64::sqrt).norm();
+        let scale = ((2.0 * n1 + 0.1) / n1).powi(2);
+        let change = |squares: Vector6<f64>| {
+            let mut c = rms.clone();
+            c.network.as_mut().unwrap().period.squares = squares;
+            c.step(t(40), &m(40)).unwrap();
+            let n = c.network.as_ref().unwrap().period;
+            // Emptied at the sample, then the first of the next period (under the new mu_k).
+            assert_eq!(n.steps, 1);
+            w(&c)
+                .iter()
+                .zip(&before)
+                .map(|(a, b)| a - b)
+                .collect::<Vec<_>>()
+        };
+        let (once, halved) = (change(squares), change(squares * scale));
+        let mut moved = 0;
+        for (i, (a, b)) in once.iter().zip(&halved).enumerate() {
+            assert!(
+                (a - 2.0 * b).abs() <= 1e-12 * (1e-9 + a.abs()),
+                "cell value {i}"
+            );
+            moved += usize::from(*a != 0.0);
+        }
+        assert!(moved > 0, "the sample moved the weights");
+        point.step(t(40), &m(40)).unwrap();
+        assert_ne!(
+            w(&point),
+            w(&{
+                let mut c = rms.clone();
+                c.step(t(40), &m(40)).unwrap();
+                c
+            }),
+            "|zeta_k| is another size"
+        );
+        rms.reset();
+        assert_eq!(rms.network.as_ref().unwrap().period, PeriodError::default());
+        // Without either option the period is not kept.
+        assert_eq!(
+            point.network.as_ref().unwrap().period,
+            PeriodError::default()
+        );
+        // The fingerprint of a network without it is the one it always had.
+        let net = config(true).network.unwrap();
+        assert!(!format!("{net:?}").contains("rms_norm"));
+        let mut with = net.clone();
+        with.rms_norm = true;
+        assert!(format!("{with:?}").contains("rms_norm: true"));
     }
 
     #[test]
@@ -1291,6 +1434,14 @@ mod tests {
         mean.network.as_mut().unwrap().mean_error = true;
         let mut own_mean = own.clone();
         own_mean.network.as_mut().unwrap().mean_error = true;
+        // The period's RMS as the error-normalised rate's norm, alone and with all the above.
+        let normalised = Robust::from_names("error_normalized", 0.0, 0.0, 0.0, 0.1).unwrap();
+        let mut rms = config(true);
+        let n = rms.network.as_mut().unwrap();
+        (n.rms_norm, n.robust) = (true, normalised);
+        let mut own_mean_rms = own_mean.clone();
+        let n = own_mean_rms.network.as_mut().unwrap();
+        (n.rms_norm, n.robust) = (true, normalised);
         for cfg in [
             config(true),
             config(false),
@@ -1300,6 +1451,8 @@ mod tests {
             own,
             mean,
             own_mean,
+            rms,
+            own_mean_rms,
         ] {
             let mut c = MultirateController::new(cfg.clone()).unwrap();
             for i in 0..90 {
@@ -1346,6 +1499,7 @@ mod tests {
             (*b"NFLT", "a network filter"),
             (*b"LERR", "a link error"),
             (*b"ZMEA", "a mean error"),
+            (*b"ZRMS", "an RMS norm"),
         ] {
             let mut extra = crate::persist::decode(&small.encode(), *b"CTRL").unwrap();
             extra.push(tag, 1.0f64.to_le_bytes().to_vec());

@@ -144,6 +144,8 @@ pub fn controller<P: Params>(d: &P) -> Result<ControllerConfig, P::Error> {
             link_error: d.optional_float("link_error")?,
             // Whether the update learns from the period's mean error; absent: zeta_k.
             mean_error: d.optional_flag("mean_error")?,
+            // Whether the error's size is the period's RMS; absent: the learning error's.
+            rms_norm: d.optional_flag("rms_norm")?,
         }),
         false => None,
     };

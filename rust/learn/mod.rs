@@ -22,7 +22,7 @@ pub use rule::UpdateRule;
 pub use smoothing::Smoother;
 
 use crate::cmac::{for_each_row, learning_span, ActiveCells, Cmac};
-use crate::error::{require_positive, Error, Result};
+use crate::error::{require_len, require_non_negative, require_positive, Error, Result};
 
 /// The entry of `all` whose `name` is `given` (case-insensitive; `-` and `_` alike; `aliases`
 /// map other spellings to names), or an error naming `field` and listing the names.
@@ -63,11 +63,13 @@ struct Sample {
     len: usize,
 }
 
-/// One update's arguments, after their checks (`norm` = `||zeta||`; `rate_norm` = the norm
-/// the rate is normalised by, [`Robust::rate_norm`]).
+/// One update's arguments, after their checks (`magnitude`: the error's size per output,
+/// `|zeta_j|` unless the caller gives its own; `norm` = `||magnitude||`; `rate_norm` = the
+/// norm the rate is normalised by, [`Robust::rate_norm`]).
 #[derive(Debug, Clone, Copy)]
 struct Args<'a> {
     zeta: &'a [f64],
+    magnitude: &'a [f64],
     gamma: f64,
     nu: f64,
     norm: f64,
@@ -196,15 +198,20 @@ impl Learner {
         h: f64,
         learn: &[bool],
     ) -> Result<()> {
-        self.update_saturated(cmac, active, zeta, gamma, nu, h, learn, None)
+        self.update_saturated(cmac, active, zeta, gamma, nu, h, learn, None, None)
     }
 
     /// [`Self::update`] with the sign of the saturation of the torque each output drives,
     /// `saturation[j]` in `{-1, 0, +1}` (`+1`: at `+u_max`; `None`: nothing saturated). With
     /// [`Modification::AntiWindup`] output `j` does not learn at this sample when
     /// [`Robust::suspends`] (the update would deepen the saturation); without it `saturation`
-    /// is checked and unused. Errors: those of [`Self::update`], and `saturation`'s length or
-    /// values. No allocation.
+    /// is checked and unused.
+    ///
+    /// `magnitude[j]` (>= 0; `None`: `|zeta_j|`) is output `j`'s error size for the
+    /// modifications that measure one (the error-normalised rates, e-modification, the
+    /// deadzone), while the update learns along `zeta`: the multirate controller gives the RMS
+    /// of the fast loop's errors over the period (`NetworkConfig::rms_norm`). Errors: those of
+    /// [`Self::update`], and `saturation`'s or `magnitude`'s length or values. No allocation.
     #[allow(clippy::too_many_arguments)]
     pub fn update_saturated(
         &mut self,
@@ -216,9 +223,13 @@ impl Learner {
         h: f64,
         learn: &[bool],
         saturation: Option<&[f64]>,
+        magnitude: Option<&[f64]>,
     ) -> Result<()> {
         if let Some(s) = saturation {
             check_saturation(s, self.outputs)?;
+        }
+        if let Some(m) = magnitude {
+            check_magnitude(m, self.outputs)?;
         }
         if cmac.layers() != self.layers
             || cmac.outputs() != self.outputs
@@ -238,9 +249,10 @@ impl Learner {
             return cmac.delta_update(active, zeta, gamma, nu, learn);
         }
         cmac.check_update(active, zeta, gamma, nu, learn)?;
-        let norm = zeta.iter().map(|z| z * z).sum::<f64>().sqrt();
+        let magnitude = magnitude.unwrap_or(zeta);
+        let norm = magnitude.iter().map(|z| z * z).sum::<f64>().sqrt();
         // The rate's norm from the caller's mask, before anti-windup's suspensions.
-        let rate_norm = self.robust.rate_norm(zeta, learn, norm);
+        let rate_norm = self.robust.rate_norm(magnitude, learn, norm);
         // Anti-windup: the outputs that learn at this sample (the scratch is taken out of
         // the learner for the update and put back, so no allocation).
         let mut gate = std::mem::take(&mut self.gate);
@@ -255,6 +267,7 @@ impl Learner {
         };
         let args = Args {
             zeta,
+            magnitude,
             gamma,
             nu,
             norm,
@@ -459,11 +472,11 @@ impl Learner {
         let s = &mut self.ring[slot];
         let (zeta, step) = (&args.zeta[lo..][..width], &self.step[lo..][..width]);
         let (scratch, rest) = self.row.split_at_mut(k);
-        // The per-output rate: gamma_j = gamma_k / (epsilon + |zeta_j|) on these columns, and
-        // the scratch for one cell's rates.
+        // The per-output rate: gamma_j = gamma_k / (epsilon + |zeta_j|) on these columns (the
+        // caller's magnitude in place of |zeta_j|), and the scratch for one cell's rates.
         let mut rates = (!self.rates.is_empty()).then(|| {
             let (each, cell) = self.rates.split_at_mut(k);
-            for (r, &z) in each[..width].iter_mut().zip(zeta) {
+            for (r, &z) in each[..width].iter_mut().zip(&args.magnitude[lo..][..width]) {
                 *r = self.robust.output_rate(gamma, z);
             }
             (&each[..width], &mut cell[..width])
@@ -587,6 +600,16 @@ impl Learner {
         }
         s.len = n;
     }
+}
+
+/// Checks the error magnitudes of [`Learner::update_saturated`]: one per output, each finite
+/// and non-negative.
+fn check_magnitude(magnitude: &[f64], outputs: usize) -> Result<()> {
+    require_len("magnitude", magnitude.len(), "outputs", outputs)?;
+    for &m in magnitude {
+        require_non_negative("magnitude", m)?;
+    }
+    Ok(())
 }
 
 /// Checks the saturation signs of [`Learner::update_saturated`]: one per output, each -1, 0

@@ -348,10 +348,20 @@ fn anti_windup_suspends_only_the_outputs_that_would_deepen_a_saturation() {
             let z = [0.3 + 0.1 * (t as f64).sin(), -0.5, 0.2];
             l0.update(&mut c0, &a, &z, 0.2, 0.0, 0.02, &[true; 3])
                 .unwrap();
-            l1.update_saturated(&mut c1, &a, &z, 0.2, 0.0, 0.02, &[true; 3], None)
+            l1.update_saturated(&mut c1, &a, &z, 0.2, 0.0, 0.02, &[true; 3], None, None)
                 .unwrap();
-            l2.update_saturated(&mut c2, &a, &z, 0.2, 0.0, 0.02, &[true; 3], Some(&sat))
-                .unwrap();
+            l2.update_saturated(
+                &mut c2,
+                &a,
+                &z,
+                0.2,
+                0.0,
+                0.02,
+                &[true; 3],
+                Some(&sat),
+                None,
+            )
+            .unwrap();
         }
         // No saturation: the same bits as the composition without anti-windup.
         assert_eq!(c0.weights(), c1.weights(), "{rule:?}");
@@ -384,11 +394,72 @@ fn saturation_signs_are_checked_with_the_field_named() {
     for robust in [aw, Robust::SIGMA] {
         let mut l = Learner::with_robust(UpdateRule::Delta, robust, &c).unwrap();
         for bad in [&[1.0, 0.0][..], &[0.5, 0.0, 0.0], &[f64::NAN, 0.0, 0.0]] {
-            match l.update_saturated(&mut c, &a, &[0.1; 3], 0.2, 0.0, 1.0, &[true; 3], Some(bad)) {
+            match l.update_saturated(
+                &mut c,
+                &a,
+                &[0.1; 3],
+                0.2,
+                0.0,
+                1.0,
+                &[true; 3],
+                Some(bad),
+                None,
+            ) {
                 Err(Error::InvalidArgument { name, .. }) => assert_eq!(name, "saturation"),
                 other => panic!("{bad:?}: {other:?}"),
             }
         }
+    }
+}
+
+#[test]
+fn an_error_size_of_the_callers_own_is_checked_and_replaces_the_errors() {
+    let mut c = small();
+    let a = {
+        let mut a = c.active_cells();
+        c.index(&[0.5, 0.5], &mut a).unwrap();
+        a
+    };
+    let normalised = Robust::from_names("error_normalized", 0.0, 0.0, 0.0, 0.1).unwrap();
+    for robust in [normalised, Robust::SIGMA] {
+        let mut l = Learner::with_robust(UpdateRule::Delta, robust, &c).unwrap();
+        for bad in [&[1.0, 0.0][..], &[0.5, -0.1, 0.0], &[f64::NAN, 0.0, 0.0]] {
+            match l.update_saturated(
+                &mut c,
+                &a,
+                &[0.1; 3],
+                0.2,
+                0.0,
+                1.0,
+                &[true; 3],
+                None,
+                Some(bad),
+            ) {
+                Err(Error::InvalidArgument { name, .. }) => assert_eq!(name, "magnitude"),
+                other => panic!("{bad:?}: {other:?}"),
+            }
+        }
+    }
+    // |zeta_j| given is no size given, to the bit; ||zeta|| + epsilon doubled halves the step.
+    let zeta = [0.3, -0.4, 0.0];
+    let change = |size: Option<&[f64]>| {
+        let mut d = c.clone();
+        let mut l = Learner::with_robust(UpdateRule::Delta, normalised, &d).unwrap();
+        l.update_saturated(&mut d, &a, &zeta, 0.2, 0.0, 1.0, &[true; 3], None, size)
+            .unwrap();
+        d.weights()
+            .iter()
+            .zip(c.weights())
+            .map(|(p, q)| p - q)
+            .collect::<Vec<_>>()
+    };
+    let own = change(None);
+    assert_eq!(change(Some(&[0.3, 0.4, 0.0])), own);
+    // ||zeta|| = 0.5, so epsilon + ||size|| = 1.2 = 2 (0.1 + 0.5) for a size of norm 1.1.
+    let half = change(Some(&[0.0, 0.0, 1.1]));
+    assert!(own.iter().any(|&d| d != 0.0));
+    for (p, q) in own.iter().zip(&half) {
+        assert!((p - 2.0 * q).abs() <= 1e-15, "{p} {q}");
     }
 }
 
@@ -443,12 +514,16 @@ impl WholeRow {
         h: f64,
         learn: &[bool],
         saturation: Option<&[f64]>,
+        magnitude: Option<&[f64]>,
     ) {
         let (k, r) = (c.outputs(), self.robust);
+        // Each output's error size: the caller's, or |zeta_j|.
+        let size: Vec<f64> =
+            magnitude.map_or_else(|| zeta.iter().map(|z| z.abs()).collect(), <[f64]>::to_vec);
         // The learning outputs' norm is the caller's mask's, before anti-windup.
         let learning_norm = (0..k)
             .filter(|&j| learn[j])
-            .map(|j| zeta[j] * zeta[j])
+            .map(|j| size[j] * size[j])
             .sum::<f64>()
             .sqrt();
         let learn: Vec<bool> = match saturation {
@@ -457,7 +532,7 @@ impl WholeRow {
                 .collect(),
             _ => learn.to_vec(),
         };
-        let norm = zeta.iter().map(|z| z * z).sum::<f64>().sqrt();
+        let norm = size.iter().map(|z| z * z).sum::<f64>().sqrt();
         let direct = self.rule == UpdateRule::Delta;
         let room = self.rule.samples().max(1);
         if r.in_deadzone(norm) {
@@ -478,11 +553,11 @@ impl WholeRow {
         };
         // Each output's rate: gamma_k, or gamma / (epsilon + |zeta_j|) per output (then
         // gamma_k = gamma). With every rate gamma_k this is the scalar law, to the bit.
-        let rates: Vec<f64> = zeta
+        let rates: Vec<f64> = size
             .iter()
             .map(|z| {
                 if r.has(Modification::OutputErrorNormalized) {
-                    gamma / (r.epsilon + z.abs())
+                    gamma / (r.epsilon + z)
                 } else {
                     gamma
                 }
@@ -693,11 +768,14 @@ fn span_matches_whole_row(
             .map(|_| (3.0 * rng.uniform()).floor() - 1.0)
             .collect();
         let learn = mask(t, rng);
+        // Every other sample, an error size of the caller's own (e.g. the period's RMS).
+        let size: Vec<f64> = (0..k).map(|_| 1.5 * rng.uniform()).collect();
+        let size = (t % 2 == 1).then_some(&size[..]);
         let before = c.weights().to_vec();
         learner
-            .update_saturated(&mut c, &a, &zeta, gamma, nu, h, &learn, Some(&sat))
+            .update_saturated(&mut c, &a, &zeta, gamma, nu, h, &learn, Some(&sat), size)
             .unwrap();
-        reference.update(&mut d, &a, &zeta, gamma, nu, h, &learn, Some(&sat));
+        reference.update(&mut d, &a, &zeta, gamma, nu, h, &learn, Some(&sat), size);
         for (i, (p, q)) in c.weights().iter().zip(d.weights()).enumerate() {
             assert_eq!(
                 p.to_bits(),

@@ -391,7 +391,7 @@ impl PyCmac {
             }
             if let Some(l) = robust_delta.as_mut() {
                 let s = saturation.as_deref();
-                l.update_saturated(inner, active, zeta, gamma, nu, 1.0, learn, s)?;
+                l.update_saturated(inner, active, zeta, gamma, nu, 1.0, learn, s, None)?;
             }
             Ok(())
         })
@@ -614,8 +614,11 @@ impl PyLearner {
     /// One update at the cells active for ``x`` with error ``zeta``, rates ``gamma``, ``nu``
     /// and network period ``h`` (> 0; unused by the delta rule), for the outputs with
     /// ``learn[j]`` true (default all); ``saturation`` as in ``Cmac.delta_update`` (the sign
-    /// of each output's torque's saturation, for ``"anti_windup"``; None: nothing saturated).
-    #[pyo3(signature = (x, zeta, gamma, nu, h, learn = None, *, saturation = None))]
+    /// of each output's torque's saturation, for ``"anti_windup"``; None: nothing saturated);
+    /// ``magnitude`` each output's error size (>= 0) for the modifications that measure one,
+    /// e.g. the RMS of the errors over the period, while the update learns along ``zeta``
+    /// (None: ``|zeta_j|``).
+    #[pyo3(signature = (x, zeta, gamma, nu, h, learn = None, *, saturation = None, magnitude = None))]
     #[allow(clippy::too_many_arguments)]
     fn update(
         &mut self,
@@ -627,10 +630,12 @@ impl PyLearner {
         h: f64,
         learn: Option<&Bound<'_, PyAny>>,
         saturation: Option<&Bound<'_, PyAny>>,
+        magnitude: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let mut c = self.cmac.bind(py).try_borrow_mut()?;
         let zeta = float_vec(zeta, "zeta")?;
         let saturation = saturation.map(|s| float_vec(s, "saturation")).transpose()?;
+        let magnitude = magnitude.map(|m| float_vec(m, "magnitude")).transpose()?;
         let learn = learn_mask(learn, c.inner.outputs())?;
         let x = float_array(x, "x", 1)?;
         let x = x.readonly();
@@ -638,9 +643,9 @@ impl PyLearner {
             .as_slice()
             .map_err(|e| PyValueError::new_err(format!("x: {e}")))?;
         c.inner.index(xs, &mut self.active)?;
-        let (z, s) = (&zeta, saturation.as_deref());
+        let (z, s, m) = (&zeta, saturation.as_deref(), magnitude.as_deref());
         self.learner
-            .update_saturated(&mut c.inner, &self.active, z, gamma, nu, h, &learn, s)?;
+            .update_saturated(&mut c.inner, &self.active, z, gamma, nu, h, &learn, s, m)?;
         Ok(())
     }
 

@@ -235,6 +235,7 @@ mod tests {
                     filter: None,
                     link_error: None,
                     mean_error: false,
+                    rms_norm: false,
                 }),
                 trajectory: Sinusoid::paper(),
                 filter: (25.0 * PI, 0.707),

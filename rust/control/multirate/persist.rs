@@ -19,8 +19,9 @@
 //! own velocity filter, `"NFLT"` (its omega_f, f64, then its 4 filters' states, 4 x 2 f64),
 //! when its torque outputs learn from the link error too, `"LERR"` (the weight c, f64), and
 //! when it learns from the period's mean error, `"ZMEA"` (the sum of the fast steps' zeta
-//! since the last sample, 6 f64, and their count, u64); all three are absent from earlier
-//! files, which read as written.
+//! since the last sample, 6 f64, and their count, u64), and when its error's size is the
+//! period's RMS, `"ZRMS"` (the sum of the squares of the fast steps' learning errors, 6 f64,
+//! and their count, u64); all are absent from earlier files, which read as written.
 //!
 //! A controller checkpoint also holds `"SPEC"`, the configuration itself, so that
 //! [`MultirateController::decode`] rebuilds the controller from the file alone (outside
@@ -187,6 +188,7 @@ fn read_spec(r: &mut Reader<'_>) -> Result<ControllerConfig> {
             filter: None,      // "NFLT" sets it
             link_error: None,  // "LERR" sets it
             mean_error: false, // "ZMEA" sets it
+            rms_norm: false,   // "ZRMS" sets it
         }),
         false => None,
     };
@@ -280,8 +282,13 @@ impl MultirateController {
             }
             if n.cfg.mean_error {
                 let mut w = Writer::new();
-                w.f64s(n.zeta_sum.as_slice()).u64(n.zeta_steps);
+                w.f64s(n.period.sum.as_slice()).u64(n.period.steps);
                 s.push(*b"ZMEA", w.finish());
+            }
+            if n.cfg.rms_norm {
+                let mut w = Writer::new();
+                w.f64s(n.period.squares.as_slice()).u64(n.period.steps);
+                s.push(*b"ZRMS", w.finish());
             }
         }
     }
@@ -366,12 +373,17 @@ impl MultirateController {
                 }
                 r.end()?;
             }
-            if n.cfg.mean_error {
-                let mut r = s.reader(*b"ZMEA")?;
-                let mut sum = [0.0; 6];
-                r.f64s_into(&mut sum)?;
-                n.zeta_sum = Vector6::from_column_slice(&sum);
-                n.zeta_steps = r.u64()?;
+            // The period's sums, each with the steps they hold (the same steps in both).
+            let sums = [
+                (n.cfg.mean_error, *b"ZMEA", &mut n.period.sum),
+                (n.cfg.rms_norm, *b"ZRMS", &mut n.period.squares),
+            ];
+            for (_, tag, sum) in sums.into_iter().filter(|s| s.0) {
+                let mut r = s.reader(tag)?;
+                let mut values = [0.0; 6];
+                r.f64s_into(&mut values)?;
+                *sum = Vector6::from_column_slice(&values);
+                n.period.steps = r.u64()?;
                 r.end()?;
             }
         }
@@ -411,7 +423,8 @@ impl MultirateController {
         r.end()?;
         // The network options later than SPEC's layout, each in a section of its own when set:
         // the network's own filter in "NFLT", the link error's weight in "LERR", the period's
-        // mean error in "ZMEA" (whose state read_sections reads with the rest).
+        // mean error in "ZMEA", the period's RMS norm in "ZRMS" (whose states read_sections
+        // reads with the rest).
         if let Some(b) = s.get(b"NFLT") {
             let mut r = Reader::new(*b"NFLT", b);
             let omega = r.f64()?;
@@ -426,6 +439,10 @@ impl MultirateController {
         if let Some(b) = s.get(b"ZMEA") {
             let r = Reader::new(*b"ZMEA", b);
             network_of(&mut cfg, &r, "a mean error")?.mean_error = true;
+        }
+        if let Some(b) = s.get(b"ZRMS") {
+            let r = Reader::new(*b"ZRMS", b);
+            network_of(&mut cfg, &r, "an RMS norm")?.rms_norm = true;
         }
         let mut c = MultirateController::new(cfg).map_err(|e| r.error(e))?;
         persist::check_config(&s, &c.fingerprint(), "controller")?;
