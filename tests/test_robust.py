@@ -675,6 +675,8 @@ def test_the_kappa_round_chose_the_preset_and_the_first_rounds_rerun_as_they_ran
         # the RMS norm, zeta_k with it.
         cfgs = [longrun.candidate_config(n, *c) for c in longrun.MEAN_RMS_CANDIDATES.values()]
         assert cfgs == [point, mean, mean.replace(rms_norm=True), point.replace(rms_norm=True)]
+        tie = [longrun.candidate_config(n, *c) for c in longrun.MEAN_RMS_TIE_CANDIDATES.values()]
+        assert tie == cfgs[::2]
         # The network-filters round chose the network's own filter at 18.75 Hz (the Monte
         # Carlo did not confirm it: the preset keeps none), `network_filter_hz=18.75`.
         chosen = longrun.NETWORK_FILTER_CANDIDATES[

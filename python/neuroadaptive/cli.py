@@ -492,7 +492,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "filter (network-filters), the error the torque outputs learn "
                          "from (link-error), the period's mean error (mean-error), "
                          "epsilon under it (mean-epsilon) and the rate's norm from the "
-                         "period's RMS error (mean-rms)")
+                         "period's RMS error (mean-rms, and its near tie over 1000 trials: "
+                         "mean-rms-tie)")
     lr.add_argument("--test", choices=("learns", "strict"), default="learns",
                     help="with --tune-preset: count a run that learns (the rule behind the "
                          "preset's rate), or (strict) one that learns and lasts (the rule "

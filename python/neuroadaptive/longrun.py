@@ -271,6 +271,13 @@ MEAN_RMS_CANDIDATES: Candidates = {
                                 "rms_norm": rms})
     for mean, rms in ((False, False), (True, False), (True, True), (False, True))
 }
+#: `MEAN_RMS_CANDIDATES`' near tie: the preset and the mean with the RMS norm pass all 12 runs
+#: and their medians differ by 1 % (0.0316 / 0.0319), less than a change of the CMAC's hash
+#: seed moves a run. The two, rerun on the same plants at the Monte Carlo's 1000 trials, where
+#: the strict test sees the slow climbs that 500 trials cannot (CLI: `--candidates
+#: mean-rms-tie --test strict --preset-trials 1000`).
+MEAN_RMS_TIE_CANDIDATES: Candidates = {
+    k: MEAN_RMS_CANDIDATES[k] for k in list(MEAN_RMS_CANDIDATES)[::2]}
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a
 #: choice of the controller, which `FILTER_CANDIDATES` makes).
 PLANT_UNCERTAIN: dict[str, tuple[str, float, float]] = {
@@ -293,6 +300,7 @@ CANDIDATE_SETS: dict[str, tuple[Candidates, int, dict[str, tuple[str, float, flo
     "mean-error": (MEAN_ERROR_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "mean-epsilon": (MEAN_EPSILON_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
     "mean-rms": (MEAN_RMS_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
+    "mean-rms-tie": (MEAN_RMS_TIE_CANDIDATES, FILTER_TUNING_SEED, PLANT_UNCERTAIN),
 }
 #: The fields of a `tune_preset` candidate that change the loop without the network too: a
 #: candidate whose config differs from the experiment's in one is judged against the baseline
