@@ -275,7 +275,8 @@ MEAN_RMS_CANDIDATES: Candidates = {
 #: and their medians differ by 1 % (0.0316 / 0.0319), less than a change of the CMAC's hash
 #: seed moves a run. The two, rerun on the same plants at the Monte Carlo's 1000 trials, where
 #: the strict test sees the slow climbs that 500 trials cannot (CLI: `--candidates
-#: mean-rms-tie --test strict --preset-trials 1000`).
+#: mean-rms-tie --test strict --preset-trials 1000`). Not run to its end: the challenger's
+#: Monte Carlo, run first, passed 18 of 20, so no result of it could change the preset.
 MEAN_RMS_TIE_CANDIDATES: Candidates = {
     k: MEAN_RMS_CANDIDATES[k] for k in list(MEAN_RMS_CANDIDATES)[::2]}
 #: `sweep.UNCERTAIN` without the velocity filter's cutoff: the plants alone (the filter is a

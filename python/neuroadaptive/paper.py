@@ -154,7 +154,8 @@ VARIANTS = ("as_stated", "learning", "robust")
 #: link-error`). `mean_error` (the update learning from the period's mean of zeta) is off: the
 #: strict test chose it with `network_filter_hz=18.75` (`--candidates mean-error`) and the
 #: Monte Carlo passed 18 of 20 with it. `rms_norm` (the error-normalised rate's norm from the
-#: period's RMS error) is off.
+#: period's RMS error) is off: with the mean it ties the preset (`--candidates mean-rms`),
+#: and its Monte Carlo passed 18 of 20.
 ROBUST: dict[str, Any] = {"kappa": 1e-2, "nu": 0.0, "bound_factor": 2.0,
                           "modifications": ("error_normalized",), "gamma_per_s": 20.0,
                           "epsilon": 0.1, "filter_hz": 25.0, "network_filter_hz": None,
