@@ -382,64 +382,42 @@ fn anti_windup_suspends_only_the_outputs_that_would_deepen_a_saturation() {
     }
 }
 
-#[test]
-fn saturation_signs_are_checked_with_the_field_named() {
+/// [`small`] and its cells at the centre of its input box.
+fn small_at_centre() -> (Cmac, ActiveCells) {
     let mut c = small();
-    let a = {
-        let mut a = c.active_cells();
-        c.index(&[0.5, 0.5], &mut a).unwrap();
-        a
-    };
+    let mut a = c.active_cells();
+    c.index(&[0.5, 0.5], &mut a).unwrap();
+    (c, a)
+}
+
+#[test]
+fn saturation_signs_and_error_sizes_are_checked_with_the_field_named() {
+    let (mut c, a) = small_at_centre();
     let aw = Robust::from_names("anti_windup", 0.0, 0.0, 0.0, 0.0).unwrap();
-    for robust in [aw, Robust::SIGMA] {
+    let normalised = Robust::from_names("error_normalized", 0.0, 0.0, 0.0, 0.1).unwrap();
+    let signs: [&[f64]; 3] = [&[1.0, 0.0], &[0.5, 0.0, 0.0], &[f64::NAN, 0.0, 0.0]];
+    let sizes: [&[f64]; 3] = [&[1.0, 0.0], &[0.5, -0.1, 0.0], &[f64::NAN, 0.0, 0.0]];
+    let bad = signs.map(|b| ("saturation", b)).into_iter();
+    let bad: Vec<_> = bad.chain(sizes.map(|b| ("magnitude", b))).collect();
+    for robust in [aw, normalised, Robust::SIGMA] {
         let mut l = Learner::with_robust(UpdateRule::Delta, robust, &c).unwrap();
-        for bad in [&[1.0, 0.0][..], &[0.5, 0.0, 0.0], &[f64::NAN, 0.0, 0.0]] {
-            match l.update_saturated(
-                &mut c,
-                &a,
-                &[0.1; 3],
-                0.2,
-                0.0,
-                1.0,
-                &[true; 3],
-                Some(bad),
-                None,
-            ) {
-                Err(Error::InvalidArgument { name, .. }) => assert_eq!(name, "saturation"),
-                other => panic!("{bad:?}: {other:?}"),
+        for &(field, b) in &bad {
+            let (s, m) = match field {
+                "saturation" => (Some(b), None),
+                _ => (None, Some(b)),
+            };
+            match l.update_saturated(&mut c, &a, &[0.1; 3], 0.2, 0.0, 1.0, &[true; 3], s, m) {
+                Err(Error::InvalidArgument { name, .. }) => assert_eq!(name, field),
+                other => panic!("{} {field} {b:?}: {other:?}", robust.name()),
             }
         }
     }
 }
 
 #[test]
-fn an_error_size_of_the_callers_own_is_checked_and_replaces_the_errors() {
-    let mut c = small();
-    let a = {
-        let mut a = c.active_cells();
-        c.index(&[0.5, 0.5], &mut a).unwrap();
-        a
-    };
+fn an_error_size_of_the_callers_own_replaces_the_errors() {
+    let (c, a) = small_at_centre();
     let normalised = Robust::from_names("error_normalized", 0.0, 0.0, 0.0, 0.1).unwrap();
-    for robust in [normalised, Robust::SIGMA] {
-        let mut l = Learner::with_robust(UpdateRule::Delta, robust, &c).unwrap();
-        for bad in [&[1.0, 0.0][..], &[0.5, -0.1, 0.0], &[f64::NAN, 0.0, 0.0]] {
-            match l.update_saturated(
-                &mut c,
-                &a,
-                &[0.1; 3],
-                0.2,
-                0.0,
-                1.0,
-                &[true; 3],
-                None,
-                Some(bad),
-            ) {
-                Err(Error::InvalidArgument { name, .. }) => assert_eq!(name, "magnitude"),
-                other => panic!("{bad:?}: {other:?}"),
-            }
-        }
-    }
     // |zeta_j| given is no size given, to the bit; ||zeta|| + epsilon doubled halves the step.
     let zeta = [0.3, -0.4, 0.0];
     let change = |size: Option<&[f64]>| {
