@@ -332,7 +332,7 @@ def robust_changes(cfg: ExperimentConfig, *, kappa: float = ROBUST["kappa"],
             f"{1000 * h:g} ms period, while the update learns along its error: the RMS keeps "
             f"the noise power that ||zeta_k|| carries, which the period's mean removes, so "
             f"the step does not grow toward gamma / epsilon as the network converges "
-            f"(docs/paper.md#r4-the-long-run)."),)),
+            f"(docs/paper.md#r3-the-recommended-configuration-and-how-it-was-chosen)."),)),
     )
 
 
