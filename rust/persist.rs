@@ -259,6 +259,15 @@ impl Sections {
     pub fn push(&mut self, tag: Tag, payload: Vec<u8>) {
         self.items.push((tag, payload));
     }
+    /// The payload of section `tag`, if present, for changing it (a test damages a section
+    /// this way, behind the checksum).
+    #[cfg(test)]
+    pub fn get_mut(&mut self, tag: &Tag) -> Option<&mut Vec<u8>> {
+        self.items
+            .iter_mut()
+            .find(|(t, _)| t == tag)
+            .map(|(_, p)| p)
+    }
     /// The payload of section `tag`, if present.
     pub fn get(&self, tag: &Tag) -> Option<&[u8]> {
         self.items

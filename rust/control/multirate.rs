@@ -1476,6 +1476,22 @@ mod tests {
     }
 
     #[test]
+    fn the_periods_two_sums_must_agree_on_its_steps() {
+        let mut c = controller(|n| (n.mean_error, n.rms_norm) = (true, true)).unwrap();
+        for i in 0..50 {
+            c.step(t(i), &meas(i)).unwrap();
+        }
+        let mut s = crate::persist::decode(&c.encode(), *b"CTRL").unwrap();
+        let back = MultirateController::decode(&crate::persist::encode(*b"CTRL", &s)).unwrap();
+        assert_eq!(back.network.as_ref().unwrap().period.steps, 10);
+        let zrms = s.get_mut(b"ZRMS").unwrap();
+        let n = zrms.len();
+        zrms[n - 8..].copy_from_slice(&11u64.to_le_bytes());
+        let e = MultirateController::decode(&crate::persist::encode(*b"CTRL", &s)).unwrap_err();
+        assert!(e.to_string().contains("disagree on its steps"), "{e}");
+    }
+
+    #[test]
     fn a_checkpoint_without_its_configuration_is_a_format_error() {
         let c = MultirateController::new(config(true)).unwrap();
         let s = crate::persist::decode(&c.encode(), *b"CTRL").unwrap();

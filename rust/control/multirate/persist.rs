@@ -378,14 +378,20 @@ impl MultirateController {
                 (n.cfg.mean_error, *b"ZMEA", &mut n.period.sum),
                 (n.cfg.rms_norm, *b"ZRMS", &mut n.period.squares),
             ];
+            let mut steps = None;
             for (_, tag, sum) in sums.into_iter().filter(|s| s.0) {
                 let mut r = s.reader(tag)?;
                 let mut values = [0.0; 6];
                 r.f64s_into(&mut values)?;
                 *sum = Vector6::from_column_slice(&values);
-                n.period.steps = r.u64()?;
+                let count = r.u64()?;
+                if steps.is_some_and(|s| s != count) {
+                    return Err(r.error("the period's sums disagree on its steps"));
+                }
+                steps = Some(count);
                 r.end()?;
             }
+            n.period.steps = steps.unwrap_or(0);
         }
         Ok(())
     }
