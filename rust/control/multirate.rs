@@ -1184,12 +1184,7 @@ mod tests {
             controller(|n| n.filter = Some(-1.0)).is_err(),
             "an invalid cutoff is refused"
         );
-        // The fingerprint of a network without its own filter is the one it always had.
-        let net = config(true).network.unwrap();
-        assert!(!format!("{net:?}").contains("filter"));
-        let mut with = net.clone();
-        with.filter = Some(12.5 * PI);
-        assert!(format!("{with:?}").contains("filter"));
+        fingerprint_shows_only_when_set("filter", "filter", |n| n.filter = Some(12.5 * PI));
     }
 
     #[test]
@@ -1236,12 +1231,23 @@ mod tests {
         rigid.network.as_mut().unwrap().link_error = Some(1.0);
         let e = MultirateController::new(rigid).unwrap_err();
         assert!(e.to_string().contains("flexible"), "{e}");
-        // The fingerprint of a network without it is the one it always had.
+        fingerprint_shows_only_when_set("link_error", "link_error: 0.3", |n| {
+            n.link_error = Some(0.3)
+        });
+    }
+
+    /// Asserts that a network option shows in the fingerprint (as `shown`) only once `set`
+    /// sets it: a network without it has the fingerprint it always had (no `absent`).
+    fn fingerprint_shows_only_when_set(
+        absent: &str,
+        shown: &str,
+        set: impl FnOnce(&mut NetworkConfig),
+    ) {
         let net = config(true).network.unwrap();
-        assert!(!format!("{net:?}").contains("link_error"));
-        let mut with = net.clone();
-        with.link_error = Some(0.3);
-        assert!(format!("{with:?}").contains("link_error: 0.3"));
+        assert!(!format!("{net:?}").contains(absent));
+        let mut with = net;
+        set(&mut with);
+        assert!(format!("{with:?}").contains(shown));
     }
 
     /// Measurements with velocities, so a test computes the fast loop's zeta itself.
@@ -1314,12 +1320,7 @@ mod tests {
         mean.reset();
         let net = mean.network.as_ref().unwrap();
         assert_eq!(net.period, PeriodError::default());
-        // The fingerprint of a network without it is the one it always had.
-        let net = config(true).network.unwrap();
-        assert!(!format!("{net:?}").contains("mean_error"));
-        let mut with = net.clone();
-        with.mean_error = true;
-        assert!(format!("{with:?}").contains("mean_error: true"));
+        fingerprint_shows_only_when_set("mean_error", "mean_error: true", |n| n.mean_error = true);
     }
 
     #[test]
@@ -1400,12 +1401,7 @@ mod tests {
             point.network.as_ref().unwrap().period,
             PeriodError::default()
         );
-        // The fingerprint of a network without it is the one it always had.
-        let net = config(true).network.unwrap();
-        assert!(!format!("{net:?}").contains("rms_norm"));
-        let mut with = net.clone();
-        with.rms_norm = true;
-        assert!(format!("{with:?}").contains("rms_norm: true"));
+        fingerprint_shows_only_when_set("rms_norm", "rms_norm: true", |n| n.rms_norm = true);
     }
 
     #[test]
